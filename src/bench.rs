@@ -1,0 +1,212 @@
+//! `vepic bench`: wall time per step of a scene over resolutions, split into
+//! phases, next to the cost-model floor of DESIGN §4.
+//!
+//! The floor of a step is the particle passes' bytes over the measured memory
+//! bandwidth plus the factorisation's flops (`Σ_j c_j²` over the factor's
+//! column counts) over the measured dense-factorisation flop rate. Measured
+//! time is reported as a multiple of that floor.
+
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+
+use crate::scene::Scene;
+use crate::stepper::{Model, PhaseTimes};
+
+/// The shipped compression scene, the default bench subject.
+const COMPRESSION: &str = include_str!("../scenes/compression-viscous.toml");
+
+/// Bytes each particle moves per step in the particle passes: the moment pass
+/// reads weight, local coordinates and material (26 B), advection reads and
+/// writes the position (32 B), relocation reads the position and writes
+/// element and local coordinates (36 B), the weights read the local
+/// coordinates and write the weight (24 B).
+pub const PARTICLE_BYTES_PER_STEP: f64 = 26.0 + 32.0 + 36.0 + 24.0;
+
+/// One row of the bench table.
+#[derive(Clone, Debug)]
+pub struct BenchRow {
+    pub resolution: usize,
+    pub particles: usize,
+    pub equations: usize,
+    pub factor_nnz: usize,
+    pub factor_flops: f64,
+    /// Medians over the timed steps.
+    pub times: PhaseTimes,
+    pub floor_s: f64,
+    /// Max relative error of the first analytic probe over the timed steps.
+    pub error: Option<f64>,
+}
+
+/// Measured machine rates: bytes/s of a parallel copy, flop/s of a dense Cholesky.
+pub fn machine_rates() -> (f64, f64) {
+    let n = 32 << 20; // 256 MiB of f64
+    let src = vec![1.0f64; n];
+    let mut dst = vec![0.0f64; n];
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let t = Instant::now();
+        use rayon::prelude::*;
+        dst.par_chunks_mut(1 << 16)
+            .zip(src.par_chunks(1 << 16))
+            .for_each(|(d, s)| d.copy_from_slice(s));
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    std::hint::black_box(&dst);
+    let bandwidth = 2.0 * 8.0 * n as f64 / best;
+    let m = 1500;
+    let a = faer::Mat::<f64>::from_fn(
+        m,
+        m,
+        |i, j| if i == j { m as f64 } else { 1.0 / (1.0 + (i + j) as f64) },
+    );
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let t = Instant::now();
+        let llt = a.llt(faer::Side::Lower);
+        std::hint::black_box(&llt);
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    let flops = (m as f64).powi(3) / 3.0 / best;
+    (bandwidth, flops)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Times `steps` steps (after `warmup`) of `scene` at `n × n` elements.
+pub fn time_resolution(
+    scene: &Scene,
+    n: usize,
+    warmup: usize,
+    steps: usize,
+    rates: (f64, f64),
+) -> anyhow::Result<BenchRow> {
+    let over = [
+        format!("mesh.nx={n}"),
+        format!("mesh.nz={n}"),
+        "particles.per_cell=16".to_string(),
+    ];
+    let s = Scene::from_text(&scene.path, &scene.text, &over)?;
+    let mut model = Model::new(s.spec)?;
+    let mut samples: Vec<PhaseTimes> = Vec::new();
+    let mut error: Option<f64> = None;
+    for k in 0..warmup + steps {
+        let r = model.step().with_context(|| format!("bench at {n}²"))?;
+        if k >= warmup {
+            samples.push(r.times);
+            if let (Some(a), Some(v)) = (
+                r.analytic.iter().flatten().next(),
+                r.analytic.iter().position(Option::is_some),
+            ) {
+                let e = (r.probes[v] - a).abs() / a.abs().max(f64::MIN_POSITIVE);
+                error = Some(error.map_or(e, |x: f64| x.max(e)));
+            }
+        }
+    }
+    let pick = |f: fn(&PhaseTimes) -> f64| median(samples.iter().map(f).collect());
+    let times = PhaseTimes {
+        particle_pass: pick(|t| t.particle_pass),
+        assembly: pick(|t| t.assembly),
+        factorisation: pick(|t| t.factorisation),
+        solve: pick(|t| t.solve),
+        advection: pick(|t| t.advection),
+        population: pick(|t| t.population),
+        total: pick(|t| t.total),
+    };
+    let (equations, _, factor_nnz) = model.system_size();
+    let factor_flops = model.factor_flops();
+    let floor_s = model.swarm.len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + factor_flops / rates.1;
+    Ok(BenchRow {
+        resolution: n,
+        particles: model.swarm.len(),
+        equations,
+        factor_nnz,
+        factor_flops,
+        times,
+        floor_s,
+        error,
+    })
+}
+
+/// `vepic bench`.
+pub fn run_bench(quick: bool, out: &Path, scene_path: Option<&Path>) -> anyhow::Result<()> {
+    let scene = match scene_path {
+        Some(p) => Scene::load(p, &[])?,
+        None => Scene::from_text(Path::new("scenes/compression-viscous.toml"), COMPRESSION, &[])?,
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    eprintln!("measuring memory bandwidth and dense flop rate …");
+    let rates = machine_rates();
+    eprintln!(
+        "  copy bandwidth {:.2} GB/s, dense Cholesky {:.2} GFLOP/s",
+        rates.0 / 1e9,
+        rates.1 / 1e9
+    );
+    let resolutions: &[usize] = if quick { &[32, 64, 128] } else { &[32, 64, 128, 256] };
+    let (warmup, steps) = if quick { (2, 5) } else { (3, 15) };
+    let mut rows = Vec::new();
+    for &n in resolutions {
+        eprintln!("timing {n} × {n} …");
+        rows.push(time_resolution(&scene, n, warmup, steps, rates)?);
+    }
+    let mut csv = String::from(
+        "resolution,particles,equations,factor_nnz,factor_mflop,particle_pass_ms,assembly_ms,factorisation_ms,solve_ms,advection_ms,population_ms,total_ms,floor_ms,ratio_to_floor,max_rel_error\n",
+    );
+    let mut md = format!(
+        "Scene: {} — {} particles per cell; median of {steps} steps after {warmup} warm-up steps.\n\
+         Machine: {} threads, copy bandwidth {:.2} GB/s, dense Cholesky {:.2} GFLOP/s.\n\n\
+         | elements | particles | equations | nnz(L) | MFLOP | particles ms | assembly ms | factor ms | solve ms | advect ms | population ms | **total ms** | floor ms | × floor | max rel. error |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        scene.title,
+        16,
+        rayon::current_num_threads(),
+        rates.0 / 1e9,
+        rates.1 / 1e9
+    );
+    for r in &rows {
+        let t = &r.times;
+        let err = r.error.map_or(String::new(), |e| format!("{:.3e}", e));
+        csv.push_str(&format!(
+            "{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{}\n",
+            r.resolution * r.resolution,
+            r.particles,
+            r.equations,
+            r.factor_nnz,
+            r.factor_flops / 1e6,
+            1e3 * t.particle_pass,
+            1e3 * t.assembly,
+            1e3 * t.factorisation,
+            1e3 * t.solve,
+            1e3 * t.advection,
+            1e3 * t.population,
+            1e3 * t.total,
+            1e3 * r.floor_s,
+            t.total / r.floor_s,
+            err
+        ));
+        md.push_str(&format!(
+            "| {n}² | {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | **{:.2}** | {:.2} | {:.1} | {} |\n",
+            r.particles, r.equations, r.factor_nnz, r.factor_flops / 1e6,
+            1e3 * t.particle_pass, 1e3 * t.assembly, 1e3 * t.factorisation, 1e3 * t.solve, 1e3 * t.advection,
+            1e3 * t.population, 1e3 * t.total, 1e3 * r.floor_s, t.total / r.floor_s, err, n = r.resolution
+        ));
+    }
+    if rows.len() >= 2 {
+        let (a, b) = (&rows[0], &rows[rows.len() - 1]);
+        let growth = (b.times.total / a.times.total).ln() / ((b.resolution as f64 / a.resolution as f64).powi(2)).ln();
+        md.push_str(&format!(
+            "\nCost grows as N^{growth:.2} in the number of elements N from {}² to {}².\n",
+            a.resolution, b.resolution
+        ));
+    }
+    std::fs::write(out.join("bench.csv"), &csv)
+        .with_context(|| format!("writing {}", out.join("bench.csv").display()))?;
+    std::fs::write(out.join("bench.md"), &md).with_context(|| format!("writing {}", out.join("bench.md").display()))?;
+    std::io::stdout().write_all(md.as_bytes())?;
+    Ok(())
+}

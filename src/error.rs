@@ -1,0 +1,82 @@
+//! Typed errors of the library. Scene errors name the file, line and field;
+//! run errors name the step and the phase.
+
+use std::path::PathBuf;
+
+/// Where in a scene a problem was found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneLocation {
+    pub file: PathBuf,
+    /// 1-based line and column, when known.
+    pub line: Option<usize>,
+    pub column: Option<usize>,
+    /// Dotted field path, e.g. `materials.sample.viscosity`.
+    pub field: Option<String>,
+}
+
+impl std::fmt::Display for SceneLocation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(l) = self.line {
+            write!(f, ":{l}")?;
+            if let Some(c) = self.column {
+                write!(f, ":{c}")?;
+            }
+        }
+        if let Some(field) = &self.field {
+            write!(f, " (field `{field}`)")?;
+        }
+        Ok(())
+    }
+}
+
+/// A phase of a time step, for error messages and timing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Assembly,
+    Solve,
+    Advection,
+    Population,
+}
+
+impl std::fmt::Display for Phase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Phase::Assembly => "assembly",
+            Phase::Solve => "Stokes solve",
+            Phase::Advection => "advection",
+            Phase::Population => "population control",
+        })
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The scene is malformed or asks for something impossible.
+    #[error("{location}: {message}")]
+    Scene { location: SceneLocation, message: String },
+    /// Reading a file failed.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A step failed.
+    #[error("step {step} (t = {time:.6e}), {phase}: {message}")]
+    Run {
+        step: u64,
+        time: f64,
+        phase: Phase,
+        message: String,
+    },
+}
+
+impl Error {
+    /// Whether the error is the user's input (exit status 2) rather than a failed run (1).
+    pub fn is_input_error(&self) -> bool {
+        matches!(self, Error::Scene { .. } | Error::Io { .. })
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

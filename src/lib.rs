@@ -1,0 +1,32 @@
+//! # vepic
+//!
+//! A visco-elasto-plastic particle-in-cell finite-element sandbox for plate
+//! tectonics, after Moresi, Dufour & Mühlhaus (2001), "Viscoelastic
+//! formulation for modelling of plate tectonics".
+//!
+//! Q1 velocity and P0 pressure on a deformable rectilinear mesh
+//! ([`mesh`]); Lagrangian particles as the integration points ([`swarm`],
+//! paper eq. 19); the pressure eliminated element by element with an
+//! augmented-Lagrangian iteration for incompressible materials and a sparse
+//! Cholesky factorisation whose symbolic part is computed once ([`stokes`]).
+//! Scenes are TOML files ([`scene`]); [`stepper::Model::step`] advances one
+//! time step. The library has no GUI or recorder dependency.
+
+pub mod analytic;
+pub mod assembly;
+pub mod boundary;
+pub mod error;
+pub mod geometry;
+pub mod material;
+pub mod mesh;
+pub mod output;
+pub mod probe;
+pub mod rheology;
+pub mod scene;
+pub mod stepper;
+pub mod stokes;
+pub mod swarm;
+
+pub use error::{Error, Result};
+pub use stepper::{Model, ModelSpec, StepReport};
+pub mod bench;

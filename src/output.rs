@@ -1,0 +1,78 @@
+//! Per-step CSV output: one row per step, written and flushed as each step
+//! ends, so a run that fails later keeps every row before the failure.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::stepper::{Model, StepReport};
+
+/// Writes `step,time,dt,wall_s,…` rows.
+pub struct CsvWriter {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl CsvWriter {
+    /// Creates the file and writes the header: the fixed columns, the solver
+    /// statistics, then one column per probe and `<probe>_analytic` where the
+    /// probe has an analytic value.
+    pub fn create(path: &Path, model: &Model) -> Result<CsvWriter> {
+        let io = |e| Error::Io {
+            path: path.to_path_buf(),
+            source: e,
+        };
+        let file = std::fs::File::create(path).map_err(io)?;
+        let mut out = std::io::BufWriter::new(file);
+        let mut header = String::from(
+            "step,time,dt,wall_s,pressure_iterations,divergence_residual,particles,added,removed,max_speed",
+        );
+        for p in &model.probes {
+            header.push(',');
+            header.push_str(&p.name);
+            if p.analytic.is_some() {
+                header.push(',');
+                header.push_str(&p.name);
+                header.push_str("_analytic");
+            }
+        }
+        writeln!(out, "{header}").map_err(io)?;
+        out.flush().map_err(io)?;
+        Ok(CsvWriter {
+            path: path.to_path_buf(),
+            out,
+        })
+    }
+
+    /// Appends one step and flushes it to disk.
+    pub fn write(&mut self, model: &Model, r: &StepReport) -> Result<()> {
+        let mut row = format!(
+            "{},{:.12e},{:.6e},{:.6e},{},{:.3e},{},{},{},{:.6e}",
+            r.step,
+            r.time,
+            r.dt,
+            r.times.total,
+            r.stokes.pressure_iterations,
+            r.stokes.divergence_residual,
+            model.swarm.len(),
+            r.population.added,
+            r.population.removed,
+            r.max_speed
+        );
+        for (k, p) in model.probes.iter().enumerate() {
+            row.push_str(&format!(",{:.10e}", r.probes[k]));
+            if p.analytic.is_some() {
+                match r.analytic[k] {
+                    Some(v) => row.push_str(&format!(",{v:.10e}")),
+                    None => row.push(','),
+                }
+            }
+        }
+        let io = |e| Error::Io {
+            path: self.path.clone(),
+            source: e,
+        };
+        writeln!(self.out, "{row}").map_err(io)?;
+        self.out.flush().map_err(io)
+    }
+}

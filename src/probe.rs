@@ -1,0 +1,253 @@
+//! Probes: named quantities read from the model each step, each optionally
+//! with an analytic value to compare against.
+
+use crate::analytic::Analytic;
+use crate::mesh::{Location, Mesh};
+use crate::rheology::{invariant, strain_rate};
+use crate::stepper::Model;
+
+/// What a probe reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Quantity {
+    Vx,
+    Vz,
+    Speed,
+    /// Pressure (element value).
+    Pressure,
+    /// Deviatoric strain-rate invariant `sqrt(½ D̂_ij D̂_ij)`.
+    StrainRate,
+    /// Deviatoric stress `τ_xx` (viscous: `2 η D̂_xx`).
+    TauXx,
+    /// Deviatoric stress `τ_xz`.
+    TauXz,
+    /// Stress invariant `sqrt(J2) = sqrt(½ τ_ij τ_ij)`.
+    SqrtJ2,
+    /// Root-mean-square velocity over the box (`Domain` site only).
+    Vrms,
+}
+
+impl Quantity {
+    pub const ALL: [(&'static str, Quantity); 9] = [
+        ("vx", Quantity::Vx),
+        ("vz", Quantity::Vz),
+        ("speed", Quantity::Speed),
+        ("p", Quantity::Pressure),
+        ("strain_rate", Quantity::StrainRate),
+        ("tau_xx", Quantity::TauXx),
+        ("tau_xz", Quantity::TauXz),
+        ("sqrt_j2", Quantity::SqrtJ2),
+        ("vrms", Quantity::Vrms),
+    ];
+    pub fn parse(s: &str) -> Option<Quantity> {
+        Self::ALL.iter().find(|(n, _)| *n == s).map(|&(_, q)| q)
+    }
+    pub fn name(self) -> &'static str {
+        Self::ALL
+            .iter()
+            .find(|(_, q)| *q == self)
+            .map(|(n, _)| *n)
+            .unwrap_or("?")
+    }
+    /// Quantities carried by particles (stress), averaged over particles.
+    fn is_particle_quantity(self) -> bool {
+        matches!(self, Quantity::TauXx | Quantity::TauXz | Quantity::SqrtJ2)
+    }
+}
+
+/// Where a probe reads.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Site {
+    /// A fixed point.
+    Point { x: f64, z: f64 },
+    /// A point that moves with the material (a passive tracer), starting here;
+    /// `index` is its place in [`Model::tracers`].
+    Tracer { x: f64, z: f64, index: usize },
+    /// The weighted mean over the particles inside a rectangle.
+    Region { x: [f64; 2], z: [f64; 2] },
+    /// The whole box.
+    Domain,
+}
+
+impl Site {
+    pub fn tracer_start(&self) -> Option<(f64, f64)> {
+        match *self {
+            Site::Tracer { x, z, .. } => Some((x, z)),
+            _ => None,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Probe {
+    pub name: String,
+    pub quantity: Quantity,
+    pub site: Site,
+    pub analytic: Option<Analytic>,
+}
+
+/// A passive Lagrangian point.
+#[derive(Clone, Copy, Debug)]
+pub struct Tracer {
+    pub x: f64,
+    pub z: f64,
+    pub x0: f64,
+    pub z0: f64,
+    /// False once it has left the box through an open side.
+    pub inside: bool,
+}
+
+impl Tracer {
+    pub fn new((x, z): (f64, f64)) -> Self {
+        Tracer {
+            x,
+            z,
+            x0: x,
+            z0: z,
+            inside: true,
+        }
+    }
+}
+
+/// All probe values and their analytic values at the model's current time.
+pub fn evaluate_all(model: &Model) -> (Vec<f64>, Vec<Option<f64>>) {
+    let values = model.probes.iter().map(|p| evaluate(model, p)).collect();
+    let analytic = model
+        .probes
+        .iter()
+        .map(|p| {
+            let a = p.analytic.as_ref()?;
+            let (start, lagrangian) = match p.site {
+                Site::Tracer { x, z, .. } => ((x, z), true),
+                Site::Point { x, z } => ((x, z), false),
+                _ => return None,
+            };
+            a.value(p.quantity, start, lagrangian, model.time)
+        })
+        .collect();
+    (values, analytic)
+}
+
+/// One probe's value (NaN where it cannot be read, e.g. a tracer that left the box).
+pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
+    let mesh = &model.mesh;
+    match probe.site {
+        Site::Point { x, z } => point_value(model, probe.quantity, x, z),
+        Site::Tracer { index, .. } => {
+            let t = &model.tracers[index];
+            if t.inside {
+                point_value(model, probe.quantity, t.x, t.z)
+            } else {
+                f64::NAN
+            }
+        }
+        Site::Region { x, z } => {
+            let s = &model.swarm;
+            let mut sum = 0.0;
+            let mut wsum = 0.0;
+            for p in 0..s.len() {
+                if s.x[p] >= x[0] && s.x[p] <= x[1] && s.z[p] >= z[0] && s.z[p] <= z[1] {
+                    let loc = Location {
+                        element: s.element[p] as usize,
+                        xi: s.xi[p],
+                        eta: s.eta[p],
+                    };
+                    sum += s.weight[p] * particle_value(model, probe.quantity, p, loc);
+                    wsum += s.weight[p];
+                }
+            }
+            if wsum > 0.0 { sum / wsum } else { f64::NAN }
+        }
+        Site::Domain => match probe.quantity {
+            Quantity::Vrms => vrms(mesh, &model.solution.velocity),
+            q => {
+                let s = &model.swarm;
+                let mut sum = 0.0;
+                let mut wsum = 0.0;
+                for p in 0..s.len() {
+                    let loc = Location {
+                        element: s.element[p] as usize,
+                        xi: s.xi[p],
+                        eta: s.eta[p],
+                    };
+                    sum += s.weight[p] * particle_value(model, q, p, loc);
+                    wsum += s.weight[p];
+                }
+                sum / wsum
+            }
+        },
+    }
+}
+
+fn point_value(model: &Model, q: Quantity, x: f64, z: f64) -> f64 {
+    let Some(loc) = model.mesh.locate(x, z) else {
+        return f64::NAN;
+    };
+    if q.is_particle_quantity() {
+        // The weighted mean of the element's particles.
+        let s = &model.swarm;
+        let r = s.cell_start[loc.element]..s.cell_start[loc.element + 1];
+        let mut sum = 0.0;
+        let mut wsum = 0.0;
+        for p in r {
+            let l = Location {
+                element: loc.element,
+                xi: s.xi[p],
+                eta: s.eta[p],
+            };
+            sum += s.weight[p] * particle_value(model, q, p, l);
+            wsum += s.weight[p];
+        }
+        return if wsum > 0.0 { sum / wsum } else { f64::NAN };
+    }
+    field_value(model, q, loc)
+}
+
+/// Quantities of the mesh fields at a location.
+fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
+    let mesh = &model.mesh;
+    let vel = &model.solution.velocity;
+    match q {
+        Quantity::Vx => mesh.interpolate_vector(vel, loc).0,
+        Quantity::Vz => mesh.interpolate_vector(vel, loc).1,
+        Quantity::Speed => {
+            let v = mesh.interpolate_vector(vel, loc);
+            (v.0 * v.0 + v.1 * v.1).sqrt()
+        }
+        Quantity::Pressure => model.solution.pressure[loc.element],
+        Quantity::StrainRate => {
+            let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(vel, loc));
+            invariant(dxx, dxz)
+        }
+        _ => f64::NAN,
+    }
+}
+
+/// A quantity at particle `p`.
+fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
+    if !q.is_particle_quantity() {
+        return field_value(model, q, loc);
+    }
+    let eta = model.materials[model.swarm.material[p] as usize].viscosity;
+    let (dxx, dxz, _, _) = strain_rate(model.mesh.velocity_gradient(&model.solution.velocity, loc));
+    let (txx, txz) = (2.0 * eta * dxx, 2.0 * eta * dxz);
+    match q {
+        Quantity::TauXx => txx,
+        Quantity::TauXz => txz,
+        Quantity::SqrtJ2 => invariant(txx, txz),
+        _ => f64::NAN,
+    }
+}
+
+/// `sqrt(∫ |v|² dΩ / |Ω|)` with 2 × 2 Gauss quadrature per element.
+pub fn vrms(mesh: &Mesh, velocity: &[f64]) -> f64 {
+    let g = 1.0 / 3f64.sqrt();
+    let mut sum = 0.0;
+    for e in 0..mesh.n_elements() {
+        let (hx, hz) = mesh.element_size(e);
+        for &(xi, eta) in &[(-g, -g), (g, -g), (g, g), (-g, g)] {
+            let v = mesh.interpolate_vector(velocity, Location { element: e, xi, eta });
+            sum += 0.25 * hx * hz * (v.0 * v.0 + v.1 * v.1);
+        }
+    }
+    (sum / (mesh.width() * mesh.height())).sqrt()
+}

@@ -1,0 +1,1164 @@
+//! Scene files (TOML): geometry, materials, boundary conditions, time
+//! control, probes and the analytic solution a scene is compared with.
+//!
+//! Loading is three steps: overrides (`--set a.b.c=v`) are applied to the
+//! document with `toml_edit`, which keeps the layout and so the line numbers;
+//! the text is deserialised with unknown fields denied (`toml` reports line
+//! and column); the result is validated, and every problem names the file,
+//! the line and the dotted field. The format is documented in
+//! `scenes/README.md`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::analytic::{Analytic, Compression};
+use crate::boundary::{Boundary, Side, SideCondition};
+use crate::error::{Error, Result, SceneLocation};
+use crate::geometry::{Region, Shape, material_at};
+use crate::material::Material;
+use crate::mesh::Mesh;
+use crate::probe::{Probe, Quantity, Site};
+use crate::stepper::{ModelSpec, ParticleSettings, TimeControl};
+use crate::stokes::StokesSettings;
+use crate::swarm::Population;
+
+// ---------------------------------------------------------------------------
+// The file format (serde).
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub title: String,
+    #[serde(default)]
+    pub description: String,
+    /// Units, stated in words (e.g. "SI: m, s, Pa, Pa·s" or "nondimensional").
+    pub units: String,
+    /// Label of the model-time unit in outputs (e.g. "s", "Myr", "" for none).
+    #[serde(default)]
+    pub time_unit: String,
+    pub mesh: MeshFile,
+    #[serde(default)]
+    pub particles: ParticlesFile,
+    #[serde(default)]
+    pub physics: PhysicsFile,
+    pub materials: BTreeMap<String, MaterialFile>,
+    pub geometry: Vec<GeometryFile>,
+    pub boundary: BoundaryFile,
+    #[serde(default)]
+    pub time: TimeFile,
+    #[serde(default)]
+    pub solver: SolverFile,
+    #[serde(default)]
+    pub probes: Vec<ProbeFile>,
+    pub analytic: Option<AnalyticFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshFile {
+    pub x: [f64; 2],
+    pub z: [f64; 2],
+    pub nx: i64,
+    pub nz: i64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticlesFile {
+    #[serde(default = "default_per_cell")]
+    pub per_cell: i64,
+    pub min_per_cell: Option<i64>,
+    pub max_per_cell: Option<i64>,
+    #[serde(default)]
+    pub jitter: f64,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+fn default_per_cell() -> i64 {
+    16
+}
+fn default_seed() -> u64 {
+    1
+}
+
+impl Default for ParticlesFile {
+    fn default() -> Self {
+        ParticlesFile {
+            per_cell: 16,
+            min_per_cell: None,
+            max_per_cell: None,
+            jitter: 0.0,
+            seed: 1,
+        }
+    }
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsFile {
+    /// Gravity vector `(g_x, g_z)`; the Earth's is `[0, -9.81]` (z up).
+    #[serde(default)]
+    pub gravity: [f64; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialFile {
+    #[serde(alias = "rho", default)]
+    pub density: f64,
+    #[serde(alias = "eta")]
+    pub viscosity: f64,
+    #[serde(alias = "xi")]
+    pub bulk_viscosity: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GeometryFile {
+    Everywhere {
+        material: String,
+    },
+    Layer {
+        material: String,
+        z: [f64; 2],
+    },
+    Rectangle {
+        material: String,
+        x: [f64; 2],
+        z: [f64; 2],
+    },
+    Circle {
+        material: String,
+        centre: [f64; 2],
+        radius: f64,
+    },
+    Polygon {
+        material: String,
+        vertices: Vec<[f64; 2]>,
+    },
+    BelowCosine {
+        material: String,
+        z0: f64,
+        amplitude: f64,
+        wavelength: f64,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundaryFile {
+    pub left: SideFile,
+    pub right: SideFile,
+    pub bottom: SideFile,
+    pub top: SideFile,
+}
+
+/// A side: a plain name (`"free_slip"`, `"no_slip"`, `"open"`, `"periodic"`)
+/// or a table with `type` (`velocity`, `moving_wall` and the plain names).
+#[derive(Debug, Clone, PartialEq)]
+pub enum SideFile {
+    FreeSlip,
+    NoSlip,
+    Open,
+    Periodic,
+    Velocity {
+        vx: f64,
+        vz: f64,
+        until: Option<f64>,
+    },
+    MovingWall {
+        vx: Option<f64>,
+        vz: Option<f64>,
+        until: Option<f64>,
+    },
+}
+
+#[derive(Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+enum SideTable {
+    FreeSlip,
+    NoSlip,
+    Open,
+    Periodic,
+    Velocity {
+        #[serde(default)]
+        vx: f64,
+        #[serde(default)]
+        vz: f64,
+        until: Option<f64>,
+    },
+    MovingWall {
+        vx: Option<f64>,
+        vz: Option<f64>,
+        until: Option<f64>,
+    },
+}
+
+impl<'de> Deserialize<'de> for SideFile {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = SideFile;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "\"free_slip\", \"no_slip\", \"open\", \"periodic\", or a table such as { type = \"moving_wall\", vz = -1.0 } or { type = \"velocity\", vx = 1.0, vz = 0.0 }",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<SideFile, E> {
+                match s {
+                    "free_slip" => Ok(SideFile::FreeSlip),
+                    "no_slip" => Ok(SideFile::NoSlip),
+                    "open" => Ok(SideFile::Open),
+                    "periodic" => Ok(SideFile::Periodic),
+                    other => Err(E::unknown_variant(other, &["free_slip", "no_slip", "open", "periodic"])),
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<SideFile, A::Error> {
+                let t = SideTable::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(match t {
+                    SideTable::FreeSlip => SideFile::FreeSlip,
+                    SideTable::NoSlip => SideFile::NoSlip,
+                    SideTable::Open => SideFile::Open,
+                    SideTable::Periodic => SideFile::Periodic,
+                    SideTable::Velocity { vx, vz, until } => SideFile::Velocity { vx, vz, until },
+                    SideTable::MovingWall { vx, vz, until } => SideFile::MovingWall { vx, vz, until },
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeFile {
+    pub end: Option<f64>,
+    pub dt_max: Option<f64>,
+    #[serde(default = "default_courant")]
+    pub courant: f64,
+}
+
+fn default_courant() -> f64 {
+    0.5
+}
+
+impl Default for TimeFile {
+    fn default() -> Self {
+        TimeFile {
+            end: None,
+            dt_max: None,
+            courant: 0.5,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverFile {
+    #[serde(default = "default_penalty")]
+    pub penalty: f64,
+    #[serde(default = "default_div_tol")]
+    pub divergence_tolerance: f64,
+    #[serde(default = "default_max_it")]
+    pub max_pressure_iterations: i64,
+}
+
+fn default_penalty() -> f64 {
+    StokesSettings::default().penalty
+}
+fn default_div_tol() -> f64 {
+    StokesSettings::default().divergence_tolerance
+}
+fn default_max_it() -> i64 {
+    StokesSettings::default().max_iterations as i64
+}
+
+impl Default for SolverFile {
+    fn default() -> Self {
+        SolverFile {
+            penalty: default_penalty(),
+            divergence_tolerance: default_div_tol(),
+            max_pressure_iterations: default_max_it(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeFile {
+    pub name: String,
+    pub quantity: String,
+    pub point: Option<[f64; 2]>,
+    pub tracer: Option<[f64; 2]>,
+    pub region: Option<RegionFile>,
+    #[serde(default)]
+    pub domain: bool,
+    #[serde(default)]
+    pub analytic: bool,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionFile {
+    pub x: [f64; 2],
+    pub z: [f64; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum AnalyticFile {
+    /// The paper's §4 compression test; `material` names the sample.
+    Compression { material: String },
+}
+
+// ---------------------------------------------------------------------------
+// The validated scene.
+
+/// A validated scene: the model specification plus what the outputs need.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub path: PathBuf,
+    pub title: String,
+    pub description: String,
+    pub units: String,
+    pub time_unit: String,
+    pub spec: ModelSpec,
+    /// Warnings found while validating (shown by `vepic check` and the run log).
+    pub warnings: Vec<String>,
+    /// The scene text after overrides (what was run).
+    pub text: String,
+}
+
+/// Memory the machine can give a run, in bytes (MemAvailable, else 8 GiB).
+pub fn available_memory() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("MemAvailable:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<u64>().ok())
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(8 << 30)
+}
+
+/// Estimated peak memory of a run: particles, mesh fields, the matrix and its
+/// Cholesky factor. The factor estimate `nnz(L) ≈ 9 n log2 n` was fitted to
+/// faer's AMD factors of these meshes (measured at 64², 128², 256²) with a
+/// margin.
+pub fn estimated_memory(nx: u64, nz: u64, per_cell: u64) -> u64 {
+    let elements = nx.saturating_mul(nz);
+    let particles = elements.saturating_mul(per_cell) as f64;
+    let dofs = (2 * (nx + 1) * (nz + 1)) as f64;
+    let factor = 9.0 * dofs * dofs.max(2.0).log2();
+    let bytes = particles * 160.0 + dofs * 18.0 * 12.0 + factor * 8.0 * 1.5 + elements as f64 * (512.0 + 256.0 + 200.0);
+    bytes.min(u64::MAX as f64) as u64
+}
+
+impl Scene {
+    /// Reads, overrides and validates a scene file.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        Self::from_text(path, &text, overrides)
+    }
+
+    /// As [`Scene::load`], from text (`path` is used in messages).
+    pub fn from_text(path: &Path, text: &str, overrides: &[String]) -> Result<Scene> {
+        let (text, overridden) = apply_overrides(path, text, overrides)?;
+        let file: SceneFile = toml::from_str(&text).map_err(|e| {
+            let (line, column) = e.span().map(|s| line_col(&text, s.start)).unzip();
+            let field = e.span().and_then(|s| field_at(&text, s.start));
+            Error::Scene {
+                location: SceneLocation {
+                    file: path.to_path_buf(),
+                    line,
+                    column,
+                    field,
+                },
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        let mut v = Validator {
+            path,
+            text: &text,
+            overridden: &overridden,
+            warnings: Vec::new(),
+        };
+        let spec = v.build(&file)?;
+        let warnings = v.warnings;
+        Ok(Scene {
+            path: path.to_path_buf(),
+            title: file.title,
+            description: file.description,
+            units: file.units,
+            time_unit: file.time_unit,
+            spec,
+            warnings,
+            text,
+        })
+    }
+}
+
+/// 1-based line and column of a byte offset.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    (line, column)
+}
+
+/// The dotted key whose value spans `offset`, found in the parsed document.
+fn field_at(text: &str, offset: usize) -> Option<String> {
+    let doc = toml_edit::Document::parse(text.to_string()).ok()?;
+    fn walk(item: &toml_edit::Item, offset: usize, path: &mut Vec<String>) -> bool {
+        let contains = |span: Option<std::ops::Range<usize>>| span.is_some_and(|s| s.contains(&offset));
+        match item {
+            toml_edit::Item::Table(t) => {
+                for (k, v) in t.iter() {
+                    path.push(k.to_string());
+                    if walk(v, offset, path) {
+                        return true;
+                    }
+                    path.pop();
+                }
+                false
+            }
+            toml_edit::Item::ArrayOfTables(a) => {
+                for (i, t) in a.iter().enumerate() {
+                    path.push(i.to_string());
+                    for (k, v) in t.iter() {
+                        path.push(k.to_string());
+                        if walk(v, offset, path) {
+                            return true;
+                        }
+                        path.pop();
+                    }
+                    path.pop();
+                }
+                false
+            }
+            toml_edit::Item::Value(v) => {
+                if let toml_edit::Value::InlineTable(t) = v {
+                    for (k, v) in t.iter() {
+                        path.push(k.to_string());
+                        if contains(v.span()) {
+                            return true;
+                        }
+                        path.pop();
+                    }
+                }
+                contains(v.span())
+            }
+            toml_edit::Item::None => false,
+        }
+    }
+    let mut path = Vec::new();
+    walk(doc.as_item(), offset, &mut path).then(|| path.join("."))
+}
+
+/// Span (line, column) of the value at a dotted path, if present in the text.
+fn locate(text: &str, field: &str) -> (Option<usize>, Option<usize>) {
+    let Ok(doc) = toml_edit::Document::parse(text.to_string()) else {
+        return (None, None);
+    };
+    let mut item = doc.as_item();
+    let mut span = None;
+    for seg in field.split('.') {
+        let next = match (item, seg.parse::<usize>()) {
+            (toml_edit::Item::ArrayOfTables(a), Ok(i)) => a.get(i).map(|t| (None, t.span())),
+            (toml_edit::Item::Value(toml_edit::Value::Array(a)), Ok(i)) => a.get(i).map(|v| (None, v.span())),
+            (toml_edit::Item::Value(toml_edit::Value::InlineTable(t)), _) => t.get(seg).map(|v| (None, v.span())),
+            (it, _) => it.get(seg).map(|i| (Some(i), i.span())),
+        };
+        let Some((next_item, next_span)) = next else { break };
+        if next_span.is_some() {
+            span = next_span;
+        }
+        match next_item {
+            Some(i) => item = i,
+            None => break,
+        }
+    }
+    match span {
+        Some(s) => {
+            let (l, c) = line_col(text, s.start);
+            (Some(l), Some(c))
+        }
+        None => (None, None),
+    }
+}
+
+/// Symbol aliases accepted by `--set` for material fields (the paper's letters).
+const ALIASES: &[(&str, &str)] = &[("eta", "viscosity"), ("xi", "bulk_viscosity"), ("rho", "density")];
+
+/// Applies `key.path=value` overrides; values are TOML (`1e5`, `"open"`,
+/// `[0, 1]`, `{ type = "moving_wall", vz = -1 }`), bare words are strings.
+fn apply_overrides(path: &Path, text: &str, overrides: &[String]) -> Result<(String, Vec<String>)> {
+    if overrides.is_empty() {
+        return Ok((text.to_string(), Vec::new()));
+    }
+    let bad = |field: Option<String>, message: String| Error::Scene {
+        location: SceneLocation {
+            file: path.to_path_buf(),
+            line: None,
+            column: None,
+            field,
+        },
+        message,
+    };
+    let mut doc: toml_edit::DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| {
+        let (line, column) = e.span().map(|s| line_col(text, s.start)).unzip();
+        Error::Scene {
+            location: SceneLocation {
+                file: path.to_path_buf(),
+                line,
+                column,
+                field: None,
+            },
+            message: e.message().to_string(),
+        }
+    })?;
+    let mut done = Vec::new();
+    for o in overrides {
+        let Some((key, raw)) = o.split_once('=') else {
+            return Err(bad(None, format!("--set expects KEY=VALUE, got `{o}`")));
+        };
+        let key = key.trim();
+        let raw = raw.trim();
+        let value: toml_edit::Value = raw.parse().unwrap_or_else(|_| raw.into());
+        let segs: Vec<&str> = key.split('.').collect();
+        if segs.iter().any(|s| s.is_empty()) {
+            return Err(bad(
+                Some(key.into()),
+                format!("--set: `{key}` is not a dotted field path"),
+            ));
+        }
+        set_path(doc.as_item_mut(), &segs, value).map_err(|m| bad(Some(key.into()), format!("--set {key}: {m}")))?;
+        done.push(key.to_string());
+    }
+    Ok((doc.to_string(), done))
+}
+
+/// Sets the value at `segs` below `item`: table keys (created when
+/// missing), numeric indices into arrays of tables, and the paper's symbols
+/// for a last segment that names an existing field by its alias.
+fn set_path(item: &mut toml_edit::Item, segs: &[&str], value: toml_edit::Value) -> std::result::Result<(), String> {
+    let (seg, rest) = segs.split_first().ok_or("empty path")?;
+    if let Some(arr) = item.as_array_of_tables_mut() {
+        let idx: usize = seg
+            .parse()
+            .map_err(|_| format!("`{seg}` is not an index into an array of tables"))?;
+        let len = arr.len();
+        let t = arr
+            .get_mut(idx)
+            .ok_or(format!("index {idx} is past the {len} entries"))?;
+        if rest.is_empty() {
+            return Err("cannot replace a whole table".into());
+        }
+        let mut inner = toml_edit::Item::Table(std::mem::take(t));
+        let r = set_path(&mut inner, rest, value);
+        if let toml_edit::Item::Table(back) = inner {
+            *t = back;
+        }
+        return r;
+    }
+    let t = item
+        .as_table_like_mut()
+        .ok_or(format!("`{seg}` is not inside a table"))?;
+    if rest.is_empty() {
+        let key = ALIASES
+            .iter()
+            .find(|(alias, full)| alias == seg && t.contains_key(full))
+            .map_or(*seg, |(_, full)| *full);
+        t.insert(key, toml_edit::Item::Value(value));
+        return Ok(());
+    }
+    if t.get(seg).is_none() {
+        t.insert(seg, toml_edit::Item::Table(toml_edit::Table::new()));
+    }
+    set_path(t.get_mut(seg).ok_or("unreachable")?, rest, value)
+}
+
+struct Validator<'a> {
+    path: &'a Path,
+    text: &'a str,
+    overridden: &'a [String],
+    warnings: Vec<String>,
+}
+
+impl Validator<'_> {
+    fn err(&self, field: &str, message: impl Into<String>) -> Error {
+        let (line, column) = locate(self.text, field);
+        let mut message = message.into();
+        let resolved = |o: &String| -> String {
+            match o.rsplit_once('.') {
+                Some((head, last)) => match ALIASES.iter().find(|(a, _)| *a == last) {
+                    Some((_, full)) => format!("{head}.{full}"),
+                    None => o.clone(),
+                },
+                None => o.clone(),
+            }
+        };
+        if self
+            .overridden
+            .iter()
+            .map(resolved)
+            .any(|o| o == field || field.starts_with(&format!("{o}.")))
+        {
+            message.push_str(" (value set with --set)");
+        }
+        Error::Scene {
+            location: SceneLocation {
+                file: self.path.to_path_buf(),
+                line,
+                column,
+                field: Some(field.to_string()),
+            },
+            message,
+        }
+    }
+
+    fn positive(&self, field: &str, v: f64, what: &str) -> Result<f64> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("{what} must be positive and finite, got {v}")))
+        }
+    }
+
+    fn finite(&self, field: &str, v: f64) -> Result<f64> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be finite, got {v}")))
+        }
+    }
+
+    fn range(&self, field: &str, r: [f64; 2]) -> Result<[f64; 2]> {
+        self.finite(field, r[0])?;
+        self.finite(field, r[1])?;
+        if r[1] > r[0] {
+            Ok(r)
+        } else {
+            Err(self.err(
+                field,
+                format!("must be an increasing pair [min, max], got [{}, {}]", r[0], r[1]),
+            ))
+        }
+    }
+
+    fn build(&mut self, f: &SceneFile) -> Result<ModelSpec> {
+        // Mesh and resolution.
+        let mx = self.range("mesh.x", f.mesh.x)?;
+        let mz = self.range("mesh.z", f.mesh.z)?;
+        for (field, n) in [("mesh.nx", f.mesh.nx), ("mesh.nz", f.mesh.nz)] {
+            if n < 1 {
+                return Err(self.err(field, format!("the number of elements must be at least 1, got {n}")));
+            }
+            if n > 1 << 15 {
+                return Err(self.err(
+                    field,
+                    format!("{n} elements along one side is beyond what vepic can index; use at most 32768"),
+                ));
+            }
+        }
+        let (nx, nz) = (f.mesh.nx as usize, f.mesh.nz as usize);
+
+        // Particles.
+        let p = &f.particles;
+        if p.per_cell < 1 || p.per_cell > 1024 {
+            return Err(self.err(
+                "particles.per_cell",
+                format!("must be between 1 and 1024, got {}", p.per_cell),
+            ));
+        }
+        let target = p.per_cell as usize;
+        let min = p.min_per_cell.unwrap_or(((target as i64) / 2).max(1));
+        let max = p
+            .max_per_cell
+            .unwrap_or(((target as i64 * 5 + 1) / 2).max(target as i64 + 1));
+        if min < 1 || min > target as i64 {
+            return Err(self.err(
+                "particles.min_per_cell",
+                format!("must be between 1 and per_cell = {target}, got {min}"),
+            ));
+        }
+        if max < target as i64 {
+            return Err(self.err(
+                "particles.max_per_cell",
+                format!("must be at least per_cell = {target}, got {max}"),
+            ));
+        }
+        if !(0.0..=1.0).contains(&p.jitter) {
+            return Err(self.err(
+                "particles.jitter",
+                format!("must be in [0, 1] (sub-cells), got {}", p.jitter),
+            ));
+        }
+        let need = estimated_memory(nx as u64, nz as u64, max as u64);
+        let have = available_memory();
+        if need > have {
+            return Err(self.err(
+                "mesh.nx",
+                format!(
+                    "{nx} × {nz} elements with up to {max} particles per cell need about {:.1} GiB, more than the {:.1} GiB this machine has free",
+                    need as f64 / (1u64 << 30) as f64,
+                    have as f64 / (1u64 << 30) as f64
+                ),
+            ));
+        }
+
+        // Materials.
+        if f.materials.is_empty() {
+            return Err(self.err("materials", "the scene defines no material"));
+        }
+        if f.materials.len() >= u16::MAX as usize {
+            return Err(self.err("materials", "too many materials"));
+        }
+        let mut materials = Vec::new();
+        let mut index = BTreeMap::new();
+        for (name, m) in &f.materials {
+            let base = format!("materials.{name}");
+            let density = m.density;
+            if !density.is_finite() || density < 0.0 {
+                return Err(self.err(
+                    &format!("{base}.density"),
+                    format!("density must be zero or positive and finite, got {density}"),
+                ));
+            }
+            let viscosity = self.positive(&format!("{base}.viscosity"), m.viscosity, "viscosity")?;
+            let bulk = match m.bulk_viscosity {
+                Some(xi) => Some(self.positive(&format!("{base}.bulk_viscosity"), xi, "bulk viscosity")?),
+                None => None,
+            };
+            index.insert(name.clone(), materials.len() as u16);
+            materials.push(Material {
+                name: name.clone(),
+                density,
+                viscosity,
+                bulk_viscosity: bulk,
+            });
+        }
+
+        // Boundary.
+        let sides = [
+            (Side::Left, &f.boundary.left),
+            (Side::Right, &f.boundary.right),
+            (Side::Bottom, &f.boundary.bottom),
+            (Side::Top, &f.boundary.top),
+        ];
+        let mut conds = [SideCondition::FreeSlip; 4];
+        for (k, (side, s)) in sides.iter().enumerate() {
+            let field = format!("boundary.{}", side.name());
+            conds[k] = self.side(&field, *side, s)?;
+        }
+        let boundary = Boundary {
+            left: conds[0],
+            right: conds[1],
+            bottom: conds[2],
+            top: conds[3],
+        };
+        let per_l = boundary.left == SideCondition::Periodic;
+        let per_r = boundary.right == SideCondition::Periodic;
+        if per_l != per_r {
+            return Err(self.err(
+                if per_l { "boundary.right" } else { "boundary.left" },
+                "periodic x needs both left and right to be \"periodic\"",
+            ));
+        }
+        if boundary.bottom == SideCondition::Periodic || boundary.top == SideCondition::Periodic {
+            return Err(self.err("boundary", "only x can be periodic (left and right)"));
+        }
+        if per_l && nx < 2 {
+            return Err(self.err("mesh.nx", "a periodic mesh needs at least 2 elements in x"));
+        }
+        if let Some(why) = boundary.undetermined_motion() {
+            return Err(self.err("boundary", format!("the velocity is undetermined: {why}")));
+        }
+
+        let mesh = Mesh::uniform(nx, nz, mx, mz, per_l);
+
+        // Geometry.
+        if f.geometry.is_empty() {
+            return Err(self.err(
+                "geometry",
+                "the scene assigns no material: add at least one [[geometry]] entry",
+            ));
+        }
+        let mut regions = Vec::new();
+        for (k, g) in f.geometry.iter().enumerate() {
+            regions.push(self.region(&format!("geometry.{k}"), g, &index)?);
+        }
+        // Every particle must get a material; every entry must own some particle.
+        let swarm = crate::swarm::Swarm::regular(&mesh, target, p.jitter, p.seed);
+        let mut owned = vec![0usize; regions.len()];
+        for q in 0..swarm.len() {
+            match regions.iter().rposition(|r| r.shape.contains(swarm.x[q], swarm.z[q])) {
+                Some(k) => owned[k] += 1,
+                None => {
+                    return Err(self.err(
+                        "geometry",
+                        format!(
+                            "no geometry entry covers the point ({:.4e}, {:.4e}); start with shape = \"everywhere\" or a layer covering the box",
+                            swarm.x[q], swarm.z[q]
+                        ),
+                    ));
+                }
+            }
+        }
+        if let Some(k) = owned.iter().position(|&c| c == 0) {
+            return Err(self.err(
+                &format!("geometry.{k}"),
+                "this entry assigns its material to no particle (it lies outside the box, is too small for the resolution, or later entries cover it)",
+            ));
+        }
+
+        // Time control.
+        let courant = self.positive("time.courant", f.time.courant, "the Courant number")?;
+        if courant > 1.0 {
+            self.warnings.push(format!(
+                "time.courant = {courant} exceeds 1: particles may cross more than one element per step"
+            ));
+        }
+        let dt_max = match f.time.dt_max {
+            Some(v) => Some(self.positive("time.dt_max", v, "dt_max")?),
+            None => None,
+        };
+        let end = match f.time.end {
+            Some(v) => Some(self.positive("time.end", v, "the end time")?),
+            None => None,
+        };
+        let gravity = [
+            self.finite("physics.gravity", f.physics.gravity[0])?,
+            self.finite("physics.gravity", f.physics.gravity[1])?,
+        ];
+
+        // Solver.
+        let stokes = StokesSettings {
+            penalty: self.positive("solver.penalty", f.solver.penalty, "the penalty")?,
+            divergence_tolerance: self.positive(
+                "solver.divergence_tolerance",
+                f.solver.divergence_tolerance,
+                "the tolerance",
+            )?,
+            max_iterations: if f.solver.max_pressure_iterations >= 1 {
+                f.solver.max_pressure_iterations as usize
+            } else {
+                return Err(self.err("solver.max_pressure_iterations", "must be at least 1"));
+            },
+        };
+
+        // Analytic solution.
+        let analytic = match &f.analytic {
+            None => None,
+            Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &index)?),
+        };
+
+        // Probes.
+        let mut probes = Vec::new();
+        let mut names = std::collections::BTreeSet::new();
+        let mut n_tracers = 0;
+        for (k, pf) in f.probes.iter().enumerate() {
+            let base = format!("probes.{k}");
+            if pf.name.is_empty() || pf.name.contains([',', '"', '\n']) {
+                return Err(self.err(
+                    &format!("{base}.name"),
+                    "a probe name must be non-empty and contain no comma, quote or newline (it becomes a CSV column)",
+                ));
+            }
+            if !names.insert(pf.name.clone()) {
+                return Err(self.err(
+                    &format!("{base}.name"),
+                    format!("probe name `{}` is used twice", pf.name),
+                ));
+            }
+            let quantity = Quantity::parse(&pf.quantity).ok_or_else(|| {
+                let known: Vec<&str> = Quantity::ALL.iter().map(|(n, _)| *n).collect();
+                self.err(
+                    &format!("{base}.quantity"),
+                    format!("unknown quantity `{}`; known: {}", pf.quantity, known.join(", ")),
+                )
+            })?;
+            let n_sites =
+                pf.point.is_some() as u8 + pf.tracer.is_some() as u8 + pf.region.is_some() as u8 + pf.domain as u8;
+            if n_sites > 1 {
+                return Err(self.err(&base, "give one of point, tracer, region or domain"));
+            }
+            let inside = |q: [f64; 2]| q[0] >= mx[0] && q[0] <= mx[1] && q[1] >= mz[0] && q[1] <= mz[1];
+            let site = if let Some(pt) = pf.point {
+                if !inside(pt) {
+                    return Err(self.err(&format!("{base}.point"), "the point lies outside the box"));
+                }
+                Site::Point { x: pt[0], z: pt[1] }
+            } else if let Some(pt) = pf.tracer {
+                if !inside(pt) {
+                    return Err(self.err(&format!("{base}.tracer"), "the tracer starts outside the box"));
+                }
+                n_tracers += 1;
+                Site::Tracer {
+                    x: pt[0],
+                    z: pt[1],
+                    index: n_tracers - 1,
+                }
+            } else if let Some(r) = &pf.region {
+                Site::Region {
+                    x: self.range(&format!("{base}.region.x"), r.x)?,
+                    z: self.range(&format!("{base}.region.z"), r.z)?,
+                }
+            } else {
+                Site::Domain
+            };
+            if quantity == Quantity::Vrms && site != Site::Domain {
+                return Err(self.err(
+                    &format!("{base}.quantity"),
+                    "vrms is a whole-box quantity: use it without point, tracer or region",
+                ));
+            }
+            let probe_analytic = if pf.analytic {
+                let Some(a) = &analytic else {
+                    return Err(self.err(
+                        &format!("{base}.analytic"),
+                        "the probe asks for an analytic value but the scene has no [analytic] section",
+                    ));
+                };
+                if !a.provides().contains(&quantity) {
+                    return Err(self.err(
+                        &format!("{base}.quantity"),
+                        format!("the {} solution does not give `{}`", analytic_name(a), pf.quantity),
+                    ));
+                }
+                let Some((x, z)) = (match site {
+                    Site::Point { x, z } | Site::Tracer { x, z, .. } => Some((x, z)),
+                    _ => None,
+                }) else {
+                    return Err(self.err(&base, "an analytic value needs a point or tracer probe"));
+                };
+                if let (Analytic::Compression(_), Some(AnalyticFile::Compression { material })) = (a, &f.analytic) {
+                    let here = material_at(&regions, x, z).map(|m| materials[m as usize].name.as_str());
+                    // The analytic field holds in the sample and, when the far side is
+                    // open, in the background too; pressure and stress only in the sample.
+                    if matches!(
+                        quantity,
+                        Quantity::Pressure | Quantity::TauXx | Quantity::SqrtJ2 | Quantity::StrainRate
+                    ) && here != Some(material.as_str())
+                    {
+                        return Err(self.err(&base, format!("the compression solution's pressure and stress hold inside the sample `{material}`; this probe starts in `{}`", here.unwrap_or("nothing"))));
+                    }
+                }
+                Some(a.clone())
+            } else {
+                None
+            };
+            probes.push(Probe {
+                name: pf.name.clone(),
+                quantity,
+                site,
+                analytic: probe_analytic,
+            });
+        }
+
+        Ok(ModelSpec {
+            mesh,
+            materials,
+            regions,
+            boundary,
+            gravity,
+            particles: ParticleSettings {
+                population: Population {
+                    target,
+                    min: min as usize,
+                    max: max as usize,
+                },
+                jitter: p.jitter,
+                seed: p.seed,
+            },
+            time: TimeControl { courant, dt_max, end },
+            stokes,
+            probes,
+        })
+    }
+
+    fn side(&self, field: &str, side: Side, s: &SideFile) -> Result<SideCondition> {
+        let until = |u: Option<f64>| -> Result<Option<f64>> {
+            match u {
+                Some(v) if !(v.is_finite() && v >= 0.0) => {
+                    Err(self.err(&format!("{field}.until"), format!("must be a time ≥ 0, got {v}")))
+                }
+                u => Ok(u),
+            }
+        };
+        Ok(match s {
+            SideFile::FreeSlip => SideCondition::FreeSlip,
+            SideFile::NoSlip => SideCondition::NoSlip,
+            SideFile::Open => SideCondition::Open,
+            SideFile::Periodic => SideCondition::Periodic,
+            SideFile::Velocity { vx, vz, until: u } => SideCondition::Velocity {
+                vx: self.finite(&format!("{field}.vx"), *vx)?,
+                vz: self.finite(&format!("{field}.vz"), *vz)?,
+                until: until(*u)?,
+            },
+            SideFile::MovingWall { vx, vz, until: u } => {
+                let (normal, wrong, key) = match side.normal_component() {
+                    0 => (vx, vz, "vx"),
+                    _ => (vz, vx, "vz"),
+                };
+                if wrong.is_some() {
+                    return Err(self.err(field, format!("a moving {} wall moves along its normal: give `{key}` only (its tangential velocity is free)", side.name())));
+                }
+                let Some(v) = normal else {
+                    return Err(self.err(
+                        field,
+                        format!("a moving {} wall needs its normal velocity `{key}`", side.name()),
+                    ));
+                };
+                SideCondition::MovingWall {
+                    normal_velocity: self.finite(&format!("{field}.{key}"), *v)?,
+                    until: until(*u)?,
+                }
+            }
+        })
+    }
+
+    fn region(&self, base: &str, g: &GeometryFile, index: &BTreeMap<String, u16>) -> Result<Region> {
+        let (material, shape) = match g {
+            GeometryFile::Everywhere { material } => (material, Shape::Everywhere),
+            GeometryFile::Layer { material, z } => (
+                material,
+                Shape::Layer {
+                    z: self.range(&format!("{base}.z"), *z)?,
+                },
+            ),
+            GeometryFile::Rectangle { material, x, z } => (
+                material,
+                Shape::Rectangle {
+                    x: self.range(&format!("{base}.x"), *x)?,
+                    z: self.range(&format!("{base}.z"), *z)?,
+                },
+            ),
+            GeometryFile::Circle {
+                material,
+                centre,
+                radius,
+            } => {
+                self.finite(&format!("{base}.centre"), centre[0])?;
+                self.finite(&format!("{base}.centre"), centre[1])?;
+                (
+                    material,
+                    Shape::Circle {
+                        centre: *centre,
+                        radius: self.positive(&format!("{base}.radius"), *radius, "the radius")?,
+                    },
+                )
+            }
+            GeometryFile::Polygon { material, vertices } => {
+                if vertices.len() < 3 {
+                    return Err(self.err(&format!("{base}.vertices"), "a polygon needs at least 3 vertices"));
+                }
+                for v in vertices {
+                    self.finite(&format!("{base}.vertices"), v[0])?;
+                    self.finite(&format!("{base}.vertices"), v[1])?;
+                }
+                let shape = Shape::Polygon {
+                    vertices: vertices.clone(),
+                };
+                if shape.area().unwrap_or(0.0) <= 0.0 {
+                    return Err(self.err(&format!("{base}.vertices"), "the polygon has zero area"));
+                }
+                (material, shape)
+            }
+            GeometryFile::BelowCosine {
+                material,
+                z0,
+                amplitude,
+                wavelength,
+            } => (
+                material,
+                Shape::BelowCosine {
+                    z0: self.finite(&format!("{base}.z0"), *z0)?,
+                    amplitude: self.finite(&format!("{base}.amplitude"), *amplitude)?,
+                    wavelength: self.positive(&format!("{base}.wavelength"), *wavelength, "the wavelength")?,
+                },
+            ),
+        };
+        let Some(&m) = index.get(material) else {
+            let known: Vec<&str> = index.keys().map(String::as_str).collect();
+            return Err(self.err(
+                &format!("{base}.material"),
+                format!("unknown material `{material}`; the scene defines: {}", known.join(", ")),
+            ));
+        };
+        Ok(Region { shape, material: m })
+    }
+
+    fn analytic(
+        &mut self,
+        a: &AnalyticFile,
+        boundary: &Boundary,
+        mesh: &Mesh,
+        materials: &[Material],
+        index: &BTreeMap<String, u16>,
+    ) -> Result<Analytic> {
+        match a {
+            AnalyticFile::Compression { material } => {
+                let Some(&m) = index.get(material) else {
+                    return Err(self.err("analytic.material", format!("unknown material `{material}`")));
+                };
+                let m = &materials[m as usize];
+                let speed = match boundary.top {
+                    SideCondition::MovingWall {
+                        normal_velocity,
+                        until: None,
+                    } if normal_velocity < 0.0 => -normal_velocity,
+                    _ => {
+                        return Err(self.err(
+                            "analytic",
+                            "the compression solution needs the top to be a moving wall going down at a constant speed: top = { type = \"moving_wall\", vz = -V }",
+                        ));
+                    }
+                };
+                if boundary.bottom != SideCondition::FreeSlip || boundary.left != SideCondition::FreeSlip {
+                    return Err(self.err(
+                        "analytic",
+                        "the compression solution needs a free-slip base (bottom) and a free-slip symmetry axis (left)",
+                    ));
+                }
+                if boundary.right != SideCondition::Open {
+                    self.warnings.push(
+                        "the compression solution assumes a traction-free far side; a closed right wall adds a confining pressure from the background".into(),
+                    );
+                }
+                Ok(Analytic::Compression(Compression {
+                    speed,
+                    h0: mesh.height(),
+                    z_base: mesh.z_range()[0],
+                    x_axis: mesh.x_range()[0],
+                    viscosity: m.viscosity,
+                    bulk_viscosity: m.bulk_viscosity,
+                }))
+            }
+        }
+    }
+}
+
+fn analytic_name(a: &Analytic) -> &'static str {
+    match a {
+        Analytic::Compression(_) => "compression",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_and_column() {
+        assert_eq!(line_col("a\nbc\nd", 4), (2, 3));
+    }
+}

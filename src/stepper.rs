@@ -1,0 +1,475 @@
+//! One time step of the particle-in-cell Stokes model (DESIGN §2).
+//!
+//! ```text
+//!   1. particle pass: element moments, body force, bulk compliance (assembly)
+//!   2. velocity–pressure solve at the current configuration (stokes)
+//!   3. probes read the solution at time t
+//!   4. dt = min(courant · h_min / |v|_max, dt_max, time left)
+//!   5. RK2 advection of particles, tracers and moving walls (paper §4.2:
+//!      boundary nodes move with the same scheme as the particles)
+//!   6. relocation, population control, integration weights
+//! ```
+
+use std::time::Instant;
+
+use crate::assembly::gather_coefficients;
+use crate::boundary::{Boundary, Side, SideCondition};
+use crate::error::{Error, Phase, Result};
+use crate::geometry::{Region, material_at};
+use crate::material::Material;
+use crate::mesh::Mesh;
+use crate::probe::{Probe, Tracer};
+use crate::rheology::{MaterialTable, Terms};
+use crate::stokes::{
+    ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
+};
+use crate::swarm::{Population, PopulationReport, Swarm};
+
+/// Largest element aspect ratio a moving wall may make before the run stops
+/// (without it a wall closing the box would shrink the Courant step forever).
+pub const MAX_ASPECT_RATIO: f64 = 1e3;
+
+/// Time control.
+#[derive(Clone, Copy, Debug)]
+pub struct TimeControl {
+    /// Courant number: `dt ≤ courant · h_min / |v|_max`.
+    pub courant: f64,
+    /// Upper bound on the step (the user's cap).
+    pub dt_max: Option<f64>,
+    /// End of the run in model time.
+    pub end: Option<f64>,
+}
+
+/// Particle layout and population limits.
+#[derive(Clone, Copy, Debug)]
+pub struct ParticleSettings {
+    pub population: Population,
+    /// Random displacement of the initial regular layout, in sub-cells (0 = regular).
+    pub jitter: f64,
+    pub seed: u64,
+}
+
+/// Everything needed to build a [`Model`].
+#[derive(Clone, Debug)]
+pub struct ModelSpec {
+    pub mesh: Mesh,
+    pub materials: Vec<Material>,
+    pub regions: Vec<Region>,
+    pub boundary: Boundary,
+    pub gravity: [f64; 2],
+    pub particles: ParticleSettings,
+    pub time: TimeControl,
+    pub stokes: StokesSettings,
+    pub probes: Vec<Probe>,
+}
+
+/// Wall-clock seconds of each phase of one step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PhaseTimes {
+    /// Particle pass (moments, forces).
+    pub particle_pass: f64,
+    /// Element matrices and sparse assembly.
+    pub assembly: f64,
+    pub factorisation: f64,
+    /// Triangular solves and pressure iterations.
+    pub solve: f64,
+    pub advection: f64,
+    /// Relocation, population control and weights.
+    pub population: f64,
+    pub total: f64,
+}
+
+/// What one step did.
+#[derive(Clone, Debug, Default)]
+pub struct StepReport {
+    /// Number of this step (1 for the first).
+    pub step: u64,
+    /// Model time at which the solution (and the probes) hold.
+    pub time: f64,
+    /// Step taken after the solve.
+    pub dt: f64,
+    pub stokes: StokesStats,
+    pub population: PopulationReport,
+    pub times: PhaseTimes,
+    /// Probe values at `time`, in the order of [`Model::probes`].
+    pub probes: Vec<f64>,
+    /// Analytic values, where the probe has one.
+    pub analytic: Vec<Option<f64>>,
+    pub max_speed: f64,
+}
+
+/// The running model.
+pub struct Model {
+    pub mesh: Mesh,
+    pub swarm: Swarm,
+    pub materials: Vec<Material>,
+    pub boundary: Boundary,
+    pub gravity: [f64; 2],
+    pub particles: ParticleSettings,
+    pub time_control: TimeControl,
+    pub terms: Terms,
+    pub probes: Vec<Probe>,
+    pub tracers: Vec<Tracer>,
+    /// Model time.
+    pub time: f64,
+    /// Steps taken.
+    pub step_count: u64,
+    /// The last solution (velocity at nodes, pressure per element).
+    pub solution: StokesSolution,
+    solver: StokesSolver,
+    constraints: VelocityConstraints,
+    coefficients: ElementCoefficients,
+    table: MaterialTable,
+}
+
+impl Model {
+    /// Lays out the particles, assigns materials and prepares the solver
+    /// (sparsity pattern and symbolic factorisation, once).
+    pub fn new(spec: ModelSpec) -> Result<Model> {
+        let ModelSpec {
+            mesh,
+            materials,
+            regions,
+            boundary,
+            gravity,
+            particles,
+            time,
+            stokes,
+            probes,
+        } = spec;
+        let mut swarm = Swarm::regular(&mesh, particles.population.target, particles.jitter, particles.seed);
+        for p in 0..swarm.len() {
+            swarm.material[p] = material_at(&regions, swarm.x[p], swarm.z[p]).unwrap_or(u16::MAX);
+        }
+        if let Some(p) = swarm.material.iter().position(|&m| m == u16::MAX) {
+            return Err(Error::Scene {
+                location: crate::error::SceneLocation {
+                    file: Default::default(),
+                    line: None,
+                    column: None,
+                    field: Some("geometry".into()),
+                },
+                message: format!(
+                    "no geometry region covers the point ({:.4e}, {:.4e}): every particle needs a material (start with shape = \"everywhere\")",
+                    swarm.x[p], swarm.z[p]
+                ),
+            });
+        }
+        swarm.compute_weights(&mesh);
+        let constraints = boundary.constraints(&mesh, 0.0);
+        let mut solver = StokesSolver::new(&mesh, &constraints).map_err(|e| Error::Run {
+            step: 0,
+            time: 0.0,
+            phase: Phase::Assembly,
+            message: e.to_string(),
+        })?;
+        solver.settings = stokes;
+        let terms = Terms::from_materials(&materials);
+        let table = MaterialTable::viscous(&materials);
+        let tracers = probes
+            .iter()
+            .filter_map(|p| p.site.tracer_start())
+            .map(Tracer::new)
+            .collect();
+        let solution = StokesSolution {
+            velocity: vec![0.0; 2 * mesh.n_nodes()],
+            pressure: vec![0.0; mesh.n_elements()],
+        };
+        let coefficients = ElementCoefficients::zeros(mesh.n_elements());
+        Ok(Model {
+            mesh,
+            swarm,
+            materials,
+            boundary,
+            gravity,
+            particles,
+            time_control: time,
+            terms,
+            probes,
+            tracers,
+            time: 0.0,
+            step_count: 0,
+            solution,
+            solver,
+            constraints,
+            coefficients,
+            table,
+        })
+    }
+
+    /// Whether the run has reached its end time.
+    pub fn finished(&self) -> bool {
+        self.time_control
+            .end
+            .is_some_and(|end| self.time >= end * (1.0 - 1e-12))
+    }
+
+    /// Equations in the velocity system and non-zeros of its Cholesky factor.
+    pub fn system_size(&self) -> (usize, usize, usize) {
+        (
+            self.solver.n_equations(),
+            self.solver.matrix_nnz(),
+            self.solver.factor_nnz(),
+        )
+    }
+
+    /// Flops of one numeric factorisation of the velocity system.
+    pub fn factor_flops(&self) -> f64 {
+        self.solver.factor_flops()
+    }
+
+    /// Re-reads the material table (after a parameter changed between steps).
+    pub fn refresh_materials(&mut self) {
+        self.terms = Terms::from_materials(&self.materials);
+        self.table = MaterialTable::viscous(&self.materials);
+    }
+
+    fn run_error(&self, phase: Phase, message: String) -> Error {
+        Error::Run {
+            step: self.step_count + 1,
+            time: self.time,
+            phase,
+            message,
+        }
+    }
+
+    /// Solves at the current configuration without moving anything; returns
+    /// the solver statistics and the phase times of the solve.
+    pub fn solve(&mut self) -> Result<(StokesStats, PhaseTimes)> {
+        let mut times = PhaseTimes::default();
+        let t0 = Instant::now();
+        gather_coefficients(
+            &self.mesh,
+            &self.swarm,
+            &self.table,
+            self.gravity,
+            &mut self.coefficients,
+        );
+        times.particle_pass = t0.elapsed().as_secs_f64();
+        self.constraints = self.boundary.constraints(&self.mesh, self.time);
+        let stats = self
+            .solver
+            .solve(&self.mesh, &self.constraints, &self.coefficients, &mut self.solution)
+            .map_err(|e| self.run_error(Phase::Solve, e.to_string()))?;
+        times.assembly = stats.assembly_s;
+        times.factorisation = stats.factorisation_s;
+        times.solve = stats.solve_s;
+        if let Some(k) = self.solution.velocity.iter().position(|v| !v.is_finite()) {
+            return Err(self.run_error(
+                Phase::Solve,
+                format!(
+                    "velocity is not finite at node {} (component {})",
+                    k / 2,
+                    ["vx", "vz"][k % 2]
+                ),
+            ));
+        }
+        if let Some(e) = self.solution.pressure.iter().position(|v| !v.is_finite()) {
+            return Err(self.run_error(Phase::Solve, format!("pressure is not finite in element {e}")));
+        }
+        if !stats.converged {
+            return Err(self.run_error(
+                Phase::Solve,
+                format!(
+                    "the pressure iteration did not converge in {} iterations (divergence residual {:.3e}, tolerance {:.1e})",
+                    stats.pressure_iterations, stats.divergence_residual, self.solver.settings.divergence_tolerance
+                ),
+            ));
+        }
+        Ok((stats, times))
+    }
+
+    /// Largest nodal speed of the current solution.
+    pub fn max_speed(&self) -> f64 {
+        self.solution
+            .velocity
+            .chunks_exact(2)
+            .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+            .fold(0.0, f64::max)
+    }
+
+    /// The step the time control allows after the current solve.
+    pub fn choose_dt(&self, v_max: f64) -> Result<f64> {
+        let tc = &self.time_control;
+        let mut dt = f64::INFINITY;
+        if v_max > 0.0 {
+            dt = tc.courant * self.mesh.min_spacing() / v_max;
+        }
+        if let Some(cap) = tc.dt_max {
+            dt = dt.min(cap);
+        }
+        if let Some(end) = tc.end {
+            let left = end - self.time;
+            if left > 0.0 && dt > left {
+                dt = left;
+            }
+        }
+        if !dt.is_finite() || dt <= 0.0 {
+            return Err(self.run_error(
+                Phase::Advection,
+                "the velocity is zero and the scene sets no time.dt_max, so no time step can be chosen".into(),
+            ));
+        }
+        Ok(dt)
+    }
+
+    /// One full step (module docs).
+    pub fn step(&mut self) -> Result<StepReport> {
+        let t_start = Instant::now();
+        let (stokes, mut times) = self.solve()?;
+        let (probes, analytic) = crate::probe::evaluate_all(self);
+        let max_speed = self.max_speed();
+        let dt = self.choose_dt(max_speed)?;
+
+        let t_adv = Instant::now();
+        self.advect(dt)?;
+        times.advection = t_adv.elapsed().as_secs_f64();
+
+        let t_pop = Instant::now();
+        let left = self.swarm.relocate(&self.mesh);
+        let mut population = self.swarm.control_population(&self.mesh, self.particles.population);
+        population.left_domain = left;
+        self.swarm.compute_weights(&self.mesh);
+        times.population = t_pop.elapsed().as_secs_f64();
+        if self.swarm.is_empty() {
+            return Err(self.run_error(Phase::Population, "every particle has left the box".into()));
+        }
+
+        let report = StepReport {
+            step: self.step_count + 1,
+            time: self.time,
+            dt,
+            stokes,
+            population,
+            times: PhaseTimes {
+                total: t_start.elapsed().as_secs_f64(),
+                ..times
+            },
+            probes,
+            analytic,
+            max_speed,
+        };
+        self.time += dt;
+        self.step_count += 1;
+        Ok(report)
+    }
+
+    /// The box after `dt` of wall motion at the current wall velocities.
+    fn moved_box(&self, dt: f64) -> ([f64; 2], [f64; 2]) {
+        let t = self.time;
+        let b = &self.boundary;
+        let [x0, x1] = self.mesh.x_range();
+        let [z0, z1] = self.mesh.z_range();
+        (
+            [
+                x0 + dt * b.wall_velocity(Side::Left, t),
+                x1 + dt * b.wall_velocity(Side::Right, t),
+            ],
+            [
+                z0 + dt * b.wall_velocity(Side::Bottom, t),
+                z1 + dt * b.wall_velocity(Side::Top, t),
+            ],
+        )
+    }
+
+    /// RK2 (midpoint) advection of particles and tracers through the frozen
+    /// nodal velocity field, with the mesh moving with its walls: the
+    /// midpoint velocity is interpolated on the mesh at `t + dt/2`, so a
+    /// particle on a moving wall moves exactly with it (paper §4.2).
+    fn advect(&mut self, dt: f64) -> Result<()> {
+        use rayon::prelude::*;
+        let moving = self.boundary.moves();
+        let (nx, nz) = self.moved_box(dt);
+        if nx[1] <= nx[0] || nz[1] <= nz[0] {
+            return Err(self.run_error(Phase::Advection, "the moving walls have closed the box".into()));
+        }
+        let mut mid_mesh = self.mesh.clone();
+        let (mx, mz) = self.moved_box(0.5 * dt);
+        if moving {
+            mid_mesh.set_box(mx, mz);
+        }
+        let mut new_mesh = self.mesh.clone();
+        if moving {
+            new_mesh.set_box(nx, nz);
+        }
+        let aspect = new_mesh.max_aspect_ratio();
+        if aspect > MAX_ASPECT_RATIO {
+            return Err(self.run_error(
+                Phase::Advection,
+                format!(
+                    "the moving walls have squeezed the elements to an aspect ratio of {aspect:.0} (limit {MAX_ASPECT_RATIO:.0}): the mesh is degenerate"
+                ),
+            ));
+        }
+        let vel = &self.solution.velocity;
+        let mesh = &self.mesh;
+        let clamp = Clamp::new(&self.boundary, &new_mesh);
+        let advect_point = |x: f64, z: f64| -> (f64, f64) {
+            let v1 = mesh.interpolate_vector(vel, mesh.locate_clamped(x, z));
+            let xm = x + 0.5 * dt * v1.0;
+            let zm = z + 0.5 * dt * v1.1;
+            let v2 = mid_mesh.interpolate_vector(vel, mid_mesh.locate_clamped(xm, zm));
+            clamp.apply(x + dt * v2.0, z + dt * v2.1)
+        };
+        self.swarm
+            .x
+            .par_iter_mut()
+            .zip(self.swarm.z.par_iter_mut())
+            .for_each(|(x, z)| {
+                let (a, b) = advect_point(*x, *z);
+                *x = a;
+                *z = b;
+            });
+        for t in self.tracers.iter_mut().filter(|t| t.inside) {
+            let (a, b) = advect_point(t.x, t.z);
+            t.x = new_mesh.wrap_x(a);
+            t.z = b;
+            t.inside = new_mesh.contains(t.x, t.z);
+        }
+        if let Some(p) = self
+            .swarm
+            .x
+            .iter()
+            .zip(&self.swarm.z)
+            .position(|(x, z)| !x.is_finite() || !z.is_finite())
+        {
+            return Err(self.run_error(Phase::Advection, format!("particle {p} moved to a non-finite position")));
+        }
+        self.mesh = new_mesh;
+        Ok(())
+    }
+}
+
+/// Clamps advected points back through closed walls (open sides let them out).
+struct Clamp {
+    x: [Option<f64>; 2],
+    z: [Option<f64>; 2],
+}
+
+impl Clamp {
+    fn new(b: &Boundary, mesh: &Mesh) -> Self {
+        let closed = |c: SideCondition| !matches!(c, SideCondition::Open | SideCondition::Periodic);
+        let [x0, x1] = mesh.x_range();
+        let [z0, z1] = mesh.z_range();
+        Clamp {
+            x: [closed(b.left).then_some(x0), closed(b.right).then_some(x1)],
+            z: [closed(b.bottom).then_some(z0), closed(b.top).then_some(z1)],
+        }
+    }
+    #[inline]
+    fn apply(&self, mut x: f64, mut z: f64) -> (f64, f64) {
+        if let Some(l) = self.x[0] {
+            x = x.max(l);
+        }
+        if let Some(r) = self.x[1] {
+            x = x.min(r);
+        }
+        if let Some(b) = self.z[0] {
+            z = z.max(b);
+        }
+        if let Some(t) = self.z[1] {
+            z = z.min(t);
+        }
+        (x, z)
+    }
+}

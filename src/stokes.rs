@@ -1,0 +1,740 @@
+//! The velocity–pressure solve: Q1 velocity, P0 pressure eliminated element by
+//! element, sparse Cholesky (faer) on the velocity system.
+//!
+//! # The discrete problem
+//!
+//! Weak form of eq. 1 with eq. 2 (paper eq. 18): find `u` such that for all `v`
+//!
+//! ```text
+//!   ∫ τ(u) : D(v) dΩ − ∫ p div v dΩ = ∫ f · v dΩ ,
+//! ```
+//!
+//! with `τ = 2 η_eff D̂(u) + τ_hist` (deviatoric, 2-D deviator `D̂ = D − ½ tr D I`,
+//! as in the paper's eq. 21) and one pressure `p_e` per element obeying the
+//! element-mean bulk law
+//!
+//! ```text
+//!   ḋ_e(u) + c_e p_e = s_e ,     ḋ_e = (1/|Ω_e|) ∫_Ωe div u dΩ = b_e · u_e ,
+//! ```
+//!
+//! where `c_e = 1/ξ_eff` is the element's bulk compliance (0 for an
+//! incompressible material) and `s_e` the elastic pressure-history source
+//! (eq. 15: `ḋ + p/ξ_eff = p^t/(K Δt)`). With `δ = D_xx − D_zz` and `γ = 2 D_xz`
+//! the deviatoric energy density is `2 η D̂ : D̂ = η (δ² + γ²)`.
+//!
+//! # Augmented Lagrangian on the element pressures
+//!
+//! Each element gets a penalty `κ_e = min(1/c_e, γ_AL · η̄_e)` (η̄_e the
+//! element's mean viscosity) and a keep factor `k_e = 1 − κ_e c_e ∈ [0, 1)`.
+//! The iteration (Powell–Hestenes / Uzawa)
+//!
+//! ```text
+//!   (A + Σ_e κ_e |Ω_e| b_e b_eᵀ) u^{k+1} = f + Σ_e |Ω_e| b_e (k_e p_e^k + κ_e s_e)
+//!   p_e^{k+1} = k_e p_e^k − κ_e (ḋ_e(u^{k+1}) − s_e)
+//! ```
+//!
+//! has the bulk law as its fixed point (`p (1 − k) = −κ (ḋ − s)` ⇔ `ḋ + c p = s`).
+//! Compressible elements with `ξ_eff ≤ γ_AL η̄_e` have `k_e = 0`: their
+//! pressure is eliminated exactly in one solve. Stiffer and incompressible
+//! elements are iterated, reusing one Cholesky factor, until the
+//! divergence residual `|ḋ_e + c_e p_e − s_e|` is below tolerance relative to
+//! the largest strain rate. Scaling the penalty by the local viscosity keeps
+//! the iteration's contraction the same across viscosity contrasts.
+//!
+//! The sparsity pattern and the symbolic factorisation are computed once per
+//! mesh topology and boundary-condition set ([`StokesSolver::new`]); each
+//! solve refactorises numerically into the same buffers.
+
+use std::time::Instant;
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, MatMut, Par, Side};
+use rayon::prelude::*;
+
+use crate::mesh::{LOCAL_NODES, Mesh};
+
+/// Per-node, per-component velocity constraints: `Some(value)` fixes the component.
+#[derive(Clone, Debug)]
+pub struct VelocityConstraints {
+    /// `2 · n_nodes` entries: `[vx of node 0, vz of node 0, vx of node 1, …]`.
+    pub fixed: Vec<Option<f64>>,
+}
+
+impl VelocityConstraints {
+    pub fn free(mesh: &Mesh) -> Self {
+        VelocityConstraints {
+            fixed: vec![None; 2 * mesh.n_nodes()],
+        }
+    }
+    /// Whether the same components are fixed in both (values may differ).
+    pub fn same_pattern(&self, other: &Self) -> bool {
+        self.fixed.len() == other.fixed.len()
+            && self
+                .fixed
+                .iter()
+                .zip(&other.fixed)
+                .all(|(a, b)| a.is_some() == b.is_some())
+    }
+}
+
+/// What the particles contribute to each element, gathered before a solve.
+#[derive(Clone, Debug, Default)]
+pub struct ElementCoefficients {
+    /// Viscosity moments `Σ_p w_p η_p {1, ξ, η, ξ², η², ξη}` (see [`element_stiffness`]).
+    pub viscosity_moments: Vec<[f64; 6]>,
+    /// Element force vector `[fx0, fz0, …, fx3, fz3]`: body force and stress history.
+    pub force: Vec<[f64; 8]>,
+    /// Bulk compliance `c_e = 1/ξ_eff` (0 for incompressible).
+    pub bulk_compliance: Vec<f64>,
+    /// Bulk source `s_e` (elastic pressure history; 0 in a viscous scene).
+    pub bulk_source: Vec<f64>,
+}
+
+impl ElementCoefficients {
+    pub fn zeros(n_elements: usize) -> Self {
+        ElementCoefficients {
+            viscosity_moments: vec![[0.0; 6]; n_elements],
+            force: vec![[0.0; 8]; n_elements],
+            bulk_compliance: vec![0.0; n_elements],
+            bulk_source: vec![0.0; n_elements],
+        }
+    }
+}
+
+/// Settings of the augmented-Lagrangian iteration.
+#[derive(Clone, Copy, Debug)]
+pub struct StokesSettings {
+    /// Penalty relative to the element viscosity, `γ_AL`.
+    pub penalty: f64,
+    /// Divergence residual tolerance relative to the largest element strain rate.
+    pub divergence_tolerance: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for StokesSettings {
+    fn default() -> Self {
+        StokesSettings {
+            penalty: 1e4,
+            divergence_tolerance: 1e-8,
+            max_iterations: 60,
+        }
+    }
+}
+
+/// Statistics of one solve.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StokesStats {
+    pub pressure_iterations: usize,
+    /// Final max |ḋ_e + c_e p_e − s_e| over the strain-rate scale.
+    pub divergence_residual: f64,
+    pub converged: bool,
+    pub assembly_s: f64,
+    pub factorisation_s: f64,
+    pub solve_s: f64,
+}
+
+/// The solution: nodal velocity and element pressure.
+#[derive(Clone, Debug)]
+pub struct StokesSolution {
+    /// `2 · n_nodes` entries (periodic copies hold the same values as their originals).
+    pub velocity: Vec<f64>,
+    /// One pressure per element.
+    pub pressure: Vec<f64>,
+}
+
+const SKIP: u32 = u32::MAX;
+
+/// The velocity system for one mesh topology and constraint pattern.
+pub struct StokesSolver {
+    /// Equation number of each (node, component), or `SKIP` when fixed.
+    equation: Vec<u32>,
+    n_equations: usize,
+    /// Lower-triangle CSC pattern of the velocity system.
+    pattern: SymbolicSparseColMat<u32>,
+    /// For each element and local (row, col), the position in `values`, or `SKIP`.
+    scatter: Vec<[u32; 64]>,
+    symbolic: SymbolicCholesky<u32>,
+    values: Vec<f64>,
+    l_values: Vec<f64>,
+    workspace: MemBuffer,
+    par: Par,
+    pub settings: StokesSettings,
+}
+
+/// Error from the linear algebra.
+#[derive(Debug, thiserror::Error)]
+pub enum StokesError {
+    #[error("the velocity system has no free degree of freedom")]
+    NoUnknowns,
+    #[error(
+        "the velocity system is not positive definite (a viscosity is zero, negative or NaN, or the boundary conditions leave a rigid motion free)"
+    )]
+    NotPositiveDefinite,
+    #[error("sparse factorisation failed: {0}")]
+    Factorisation(String),
+    #[error("out of memory for the factorisation workspace")]
+    OutOfMemory,
+}
+
+impl StokesSolver {
+    /// Numbers the free velocity components, builds the sparsity pattern and
+    /// computes the symbolic factorisation (AMD ordering) once.
+    pub fn new(mesh: &Mesh, constraints: &VelocityConstraints) -> Result<Self, StokesError> {
+        let n_nodes = mesh.n_nodes();
+        let mut equation = vec![SKIP; 2 * n_nodes];
+        let mut n_eq = 0u32;
+        for n in 0..n_nodes {
+            let k = mesh.periodic_node(n);
+            if k != n {
+                continue; // numbered with its periodic original
+            }
+            for c in 0..2 {
+                if constraints.fixed[2 * n + c].is_none() {
+                    equation[2 * n + c] = n_eq;
+                    n_eq += 1;
+                }
+            }
+        }
+        // Periodic copies share their original's equations.
+        for n in 0..n_nodes {
+            let k = mesh.periodic_node(n);
+            if k != n {
+                equation[2 * n] = equation[2 * k];
+                equation[2 * n + 1] = equation[2 * k + 1];
+            }
+        }
+        let n_equations = n_eq as usize;
+        if n_equations == 0 {
+            return Err(StokesError::NoUnknowns);
+        }
+
+        // Column lists of the lower triangle.
+        let n_el = mesh.n_elements();
+        let element_eqs: Vec<[u32; 8]> = (0..n_el)
+            .map(|e| {
+                let nodes = mesh.element_nodes(e);
+                let mut q = [SKIP; 8];
+                for a in 0..4 {
+                    q[2 * a] = equation[2 * nodes[a]];
+                    q[2 * a + 1] = equation[2 * nodes[a] + 1];
+                }
+                q
+            })
+            .collect();
+        let mut cols: Vec<Vec<u32>> = vec![Vec::with_capacity(18); n_equations];
+        for q in &element_eqs {
+            for &r in q {
+                if r == SKIP {
+                    continue;
+                }
+                for &c in q {
+                    if c != SKIP && r >= c {
+                        cols[c as usize].push(r);
+                    }
+                }
+            }
+        }
+        let mut col_ptr = Vec::with_capacity(n_equations + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0u32);
+        for col in cols.iter_mut() {
+            col.sort_unstable();
+            col.dedup();
+            row_idx.extend_from_slice(col);
+            col_ptr.push(row_idx.len() as u32);
+        }
+        let position = |r: u32, c: u32| -> u32 {
+            let (r, c) = if r >= c { (r, c) } else { (c, r) };
+            let start = col_ptr[c as usize] as usize;
+            let end = col_ptr[c as usize + 1] as usize;
+            let k = row_idx[start..end].binary_search(&r).expect("entry in pattern");
+            (start + k) as u32
+        };
+        let scatter: Vec<[u32; 64]> = element_eqs
+            .iter()
+            .map(|q| {
+                let mut s = [SKIP; 64];
+                for i in 0..8 {
+                    for j in 0..8 {
+                        if q[i] != SKIP && q[j] != SKIP && q[i] >= q[j] {
+                            s[8 * i + j] = position(q[i], q[j]);
+                        }
+                    }
+                }
+                s
+            })
+            .collect();
+        let nnz = row_idx.len();
+        let pattern = SymbolicSparseColMat::new_checked(n_equations, n_equations, col_ptr, None, row_idx);
+        let (fwd, inv) = nested_dissection(mesh, &equation, n_equations);
+        let perm = faer::perm::PermRef::new_checked(&fwd, &inv, n_equations);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Custom(perm),
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| StokesError::Factorisation(format!("{e:?}")))?;
+        // Sequential: on this 2-core machine faer's parallel factorisation was
+        // slower at every size measured (64²: 9.2 ms against 4.8 ms) and its
+        // idle workers slowed the particle passes that follow.
+        let par = Par::Seq;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, par),
+        ]);
+        let workspace = MemBuffer::try_new(req).map_err(|_| StokesError::OutOfMemory)?;
+        let l_values = vec![0.0; symbolic.len_val()];
+        Ok(StokesSolver {
+            equation,
+            n_equations,
+            pattern,
+            scatter,
+            symbolic,
+            values: vec![0.0; nnz],
+            l_values,
+            workspace,
+            par,
+            settings: StokesSettings::default(),
+        })
+    }
+
+    pub fn n_equations(&self) -> usize {
+        self.n_equations
+    }
+    /// Non-zeros of the lower triangle of the velocity matrix.
+    pub fn matrix_nnz(&self) -> usize {
+        self.values.len()
+    }
+    /// Non-zeros of the Cholesky factor.
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    /// Floating-point operations of one numeric factorisation, `Σ_j c_j²`
+    /// over the column counts `c_j` of the factor (the cost-model floor).
+    pub fn factor_flops(&self) -> f64 {
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => s.col_ptr().windows(2).map(|w| ((w[1] - w[0]) as f64).powi(2)).sum(),
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let (begin, end) = (s.supernode_begin(), s.supernode_end());
+                let rows = s.col_ptr_for_row_idx();
+                (0..s.n_supernodes())
+                    .map(|k| {
+                        let ncols = (end[k] - begin[k]) as f64;
+                        let below = (rows[k + 1] - rows[k]) as f64;
+                        // column j (0-based in the supernode) has ncols − j + below entries
+                        (0..ncols as usize)
+                            .map(|j| (ncols - j as f64 + below).powi(2))
+                            .sum::<f64>()
+                    })
+                    .sum()
+            }
+        }
+    }
+
+    /// Solves for velocity and pressure. `pressure` is the initial guess of the
+    /// element pressures (the previous step's, for a warm start) and holds the
+    /// result on return, like `velocity`.
+    pub fn solve(
+        &mut self,
+        mesh: &Mesh,
+        constraints: &VelocityConstraints,
+        coeffs: &ElementCoefficients,
+        solution: &mut StokesSolution,
+    ) -> Result<StokesStats, StokesError> {
+        let n_el = mesh.n_elements();
+        let gamma = self.settings.penalty;
+        let mut stats = StokesStats::default();
+        let t0 = Instant::now();
+
+        // Element penalties κ_e and keep factors k_e.
+        let (kappa, keep): (Vec<f64>, Vec<f64>) = (0..n_el)
+            .map(|e| {
+                let (hx, hz) = mesh.element_size(e);
+                let eta_mean = coeffs.viscosity_moments[e][0] / (hx * hz);
+                let c = coeffs.bulk_compliance[e];
+                let stiff = gamma * eta_mean;
+                if c > 0.0 && 1.0 / c <= stiff {
+                    (1.0 / c, 0.0)
+                } else {
+                    (stiff, 1.0 - stiff * c)
+                }
+            })
+            .unzip();
+
+        // Element matrices (viscous part from particle moments plus the penalty).
+        let elements: Vec<[f64; 64]> = (0..n_el)
+            .into_par_iter()
+            .map(|e| {
+                let (hx, hz) = mesh.element_size(e);
+                let mut k = element_stiffness(hx, hz, &coeffs.viscosity_moments[e]);
+                let b = divergence_operator(hx, hz);
+                let s = kappa[e] * hx * hz;
+                for i in 0..8 {
+                    for j in 0..8 {
+                        k[8 * i + j] += s * b[i] * b[j];
+                    }
+                }
+                k
+            })
+            .collect();
+        self.values.iter_mut().for_each(|v| *v = 0.0);
+        for (k, s) in elements.iter().zip(&self.scatter) {
+            for (kv, &pos) in k.iter().zip(s.iter()) {
+                if pos != SKIP {
+                    self.values[pos as usize] += kv;
+                }
+            }
+        }
+        // Right-hand side without the pressure term: body force and the
+        // prescribed values moved to the right.
+        let mut rhs_base = vec![0.0; self.n_equations];
+        let mut fixed_local = [0.0f64; 8];
+        for (e, ke) in elements.iter().enumerate() {
+            let nodes = mesh.element_nodes(e);
+            let mut any_fixed = false;
+            for a in 0..4 {
+                for c in 0..2 {
+                    let g = 2 * nodes[a] + c;
+                    let v = constraints.fixed[2 * mesh.periodic_node(nodes[a]) + c].or(constraints.fixed[g]);
+                    fixed_local[2 * a + c] = match (self.equation[g], v) {
+                        (SKIP, Some(v)) => {
+                            any_fixed |= v != 0.0;
+                            v
+                        }
+                        _ => 0.0,
+                    };
+                }
+            }
+            let f = &coeffs.force[e];
+            for i in 0..8 {
+                let q = self.element_equation(mesh, e, i);
+                if q == SKIP {
+                    continue;
+                }
+                let mut r = f[i];
+                if any_fixed {
+                    for j in 0..8 {
+                        r -= ke[8 * i + j] * fixed_local[j];
+                    }
+                }
+                rhs_base[q as usize] += r;
+            }
+        }
+        drop(elements);
+        stats.assembly_s = t0.elapsed().as_secs_f64();
+
+        // Numeric factorisation into the buffers of the symbolic analysis.
+        let t1 = Instant::now();
+        {
+            let a = SparseColMatRef::new(self.pattern.as_ref(), &self.values);
+            let stack = MemStack::new(&mut self.workspace);
+            self.symbolic
+                .factorize_numeric_llt(
+                    &mut self.l_values,
+                    a,
+                    Side::Lower,
+                    Default::default(),
+                    self.par,
+                    stack,
+                    Default::default(),
+                )
+                .map_err(|_| StokesError::NotPositiveDefinite)?;
+        }
+        stats.factorisation_s = t1.elapsed().as_secs_f64();
+
+        // Augmented-Lagrangian iterations on the element pressures.
+        let t2 = Instant::now();
+        let iterated = keep.iter().any(|&k| k > 0.0);
+        let mut rhs = vec![0.0; self.n_equations];
+        for it in 0..self.settings.max_iterations.max(1) {
+            rhs.copy_from_slice(&rhs_base);
+            for e in 0..n_el {
+                let (hx, hz) = mesh.element_size(e);
+                let b = divergence_operator(hx, hz);
+                let g = hx * hz * (keep[e] * solution.pressure[e] + kappa[e] * coeffs.bulk_source[e]);
+                if g == 0.0 {
+                    continue;
+                }
+                for (i, bi) in b.iter().enumerate() {
+                    let q = self.element_equation(mesh, e, i);
+                    if q != SKIP {
+                        rhs[q as usize] += g * bi;
+                    }
+                }
+            }
+            {
+                let llt = LltRef::new(&self.symbolic, &self.l_values);
+                let stack = MemStack::new(&mut self.workspace);
+                let rhs_mat = MatMut::from_column_major_slice_mut(&mut rhs, self.n_equations, 1);
+                llt.solve_in_place_with_conj(Conj::No, rhs_mat, self.par, stack);
+            }
+            self.scatter_velocity(mesh, constraints, &rhs, &mut solution.velocity);
+            // Pressure update and divergence residual.
+            let mut worst: f64 = 0.0;
+            let mut rate_scale: f64 = 0.0;
+            for e in 0..n_el {
+                let (hx, hz) = mesh.element_size(e);
+                let ue = element_values(mesh, &solution.velocity, e);
+                let div = dot8(&divergence_operator(hx, hz), &ue);
+                let p_new = keep[e] * solution.pressure[e] - kappa[e] * (div - coeffs.bulk_source[e]);
+                solution.pressure[e] = p_new;
+                if keep[e] > 0.0 {
+                    let r = div + coeffs.bulk_compliance[e] * p_new - coeffs.bulk_source[e];
+                    worst = worst.max(r.abs());
+                }
+                rate_scale = rate_scale.max(centre_strain_rate(hx, hz, &ue));
+            }
+            stats.pressure_iterations = it + 1;
+            stats.divergence_residual = if rate_scale > 0.0 { worst / rate_scale } else { worst };
+            if !iterated || stats.divergence_residual <= self.settings.divergence_tolerance {
+                stats.converged = true;
+                break;
+            }
+            if !stats.divergence_residual.is_finite() {
+                break;
+            }
+        }
+        stats.solve_s = t2.elapsed().as_secs_f64();
+        Ok(stats)
+    }
+
+    #[inline]
+    fn element_equation(&self, mesh: &Mesh, e: usize, i: usize) -> u32 {
+        let nodes = mesh.element_nodes(e);
+        self.equation[2 * nodes[i / 2] + i % 2]
+    }
+
+    /// Writes the solution vector and the prescribed values into the nodal field.
+    fn scatter_velocity(&self, mesh: &Mesh, constraints: &VelocityConstraints, x: &[f64], velocity: &mut [f64]) {
+        for n in 0..mesh.n_nodes() {
+            let k = mesh.periodic_node(n);
+            for c in 0..2 {
+                let q = self.equation[2 * n + c];
+                velocity[2 * n + c] = if q != SKIP {
+                    x[q as usize]
+                } else {
+                    constraints.fixed[2 * k + c]
+                        .or(constraints.fixed[2 * n + c])
+                        .unwrap_or(0.0)
+                };
+            }
+        }
+    }
+}
+
+/// Geometric nested dissection of the node grid (George 1973): split the
+/// longer side of a node box at its middle node line, order the two halves
+/// recursively, then the separator. On a 2-D grid of `n` nodes this gives
+/// `O(n log n)` fill and `O(n^1.5)` factorisation flops, the optimum for
+/// direct solvers, and measured here it beats AMD (see the README's
+/// performance section). With periodic x, node column 0 (which touches
+/// both ends) is the first separator. Returns `(fwd, inv)` over equations:
+/// `fwd[new] = old`.
+fn nested_dissection(mesh: &Mesh, equation: &[u32], n_equations: usize) -> (Vec<u32>, Vec<u32>) {
+    fn split(i0: usize, i1: usize, j0: usize, j1: usize, out: &mut Vec<(usize, usize)>) {
+        let (w, h) = (i1 - i0, j1 - j0);
+        if w == 0 || h == 0 {
+            return;
+        }
+        if w * h <= 16 {
+            for j in j0..j1 {
+                for i in i0..i1 {
+                    out.push((i, j));
+                }
+            }
+            return;
+        }
+        if w >= h {
+            let m = i0 + w / 2;
+            split(i0, m, j0, j1, out);
+            split(m + 1, i1, j0, j1, out);
+            for j in j0..j1 {
+                out.push((m, j));
+            }
+        } else {
+            let m = j0 + h / 2;
+            split(i0, i1, j0, m, out);
+            split(i0, i1, m + 1, j1, out);
+            for i in i0..i1 {
+                out.push((i, m));
+            }
+        }
+    }
+    let mut order = Vec::with_capacity(mesh.n_nodes());
+    if mesh.periodic_x {
+        split(1, mesh.nx, 0, mesh.nz + 1, &mut order);
+        for j in 0..=mesh.nz {
+            order.push((0, j));
+        }
+    } else {
+        split(0, mesh.nx + 1, 0, mesh.nz + 1, &mut order);
+    }
+    let mut fwd = Vec::with_capacity(n_equations);
+    for (i, j) in order {
+        let n = mesh.node(i, j);
+        for c in 0..2 {
+            let q = equation[2 * n + c];
+            if q != SKIP {
+                fwd.push(q);
+            }
+        }
+    }
+    debug_assert_eq!(fwd.len(), n_equations);
+    let mut inv = vec![0u32; n_equations];
+    for (new, &old) in fwd.iter().enumerate() {
+        inv[old as usize] = new as u32;
+    }
+    (fwd, inv)
+}
+
+/// The element's nodal velocities `[u0, w0, …, u3, w3]`.
+#[inline]
+pub fn element_values(mesh: &Mesh, velocity: &[f64], e: usize) -> [f64; 8] {
+    let nodes = mesh.element_field_nodes(e);
+    let mut u = [0.0; 8];
+    for a in 0..4 {
+        let k = nodes[a];
+        u[2 * a] = velocity[2 * k];
+        u[2 * a + 1] = velocity[2 * k + 1];
+    }
+    u
+}
+
+#[inline]
+fn dot8(a: &[f64; 8], b: &[f64; 8]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Element-mean divergence operator `b` with `ḋ_e = b · u_e`:
+/// `(1/|Ω|) ∫ ∂N_a/∂x dΩ = ξ_a/(2 h_x)` and `(1/|Ω|) ∫ ∂N_a/∂z dΩ = η_a/(2 h_z)`.
+#[inline]
+pub fn divergence_operator(hx: f64, hz: f64) -> [f64; 8] {
+    let mut b = [0.0; 8];
+    for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+        b[2 * a] = xa / (2.0 * hx);
+        b[2 * a + 1] = ea / (2.0 * hz);
+    }
+    b
+}
+
+/// Strain-rate magnitude `sqrt(δ² + γ² + div²)` at the element centre (a scale for tolerances).
+#[inline]
+fn centre_strain_rate(hx: f64, hz: f64, u: &[f64; 8]) -> f64 {
+    let (mut dudx, mut dudz, mut dwdx, mut dwdz) = (0.0, 0.0, 0.0, 0.0);
+    for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+        let dx = xa / (2.0 * hx);
+        let dz = ea / (2.0 * hz);
+        dudx += dx * u[2 * a];
+        dudz += dz * u[2 * a];
+        dwdx += dx * u[2 * a + 1];
+        dwdz += dz * u[2 * a + 1];
+    }
+    let delta = dudx - dwdz;
+    let gam = dudz + dwdx;
+    let div = dudx + dwdz;
+    (delta * delta + gam * gam + div * div).sqrt()
+}
+
+/// The viscous element matrix from the particle moments
+/// `M = Σ_p w_p η_p {1, ξ, η, ξ², η², ξη}`.
+///
+/// Derivation. On a rectangle `∂N_a/∂x = X_a(η) = ξ_a (1 + η_a η)/(2 h_x)` and
+/// `∂N_a/∂z = Z_a(ξ) = η_a (1 + ξ_a ξ)/(2 h_z)`. With `δ = D_xx − D_zz`,
+/// `γ = 2 D_xz`, the bilinear form `∫ 2η D̂(u):D̂(v) = ∫ η (δ_u δ_v + γ_u γ_v)`
+/// has blocks
+///
+/// ```text
+///   K[(a,x),(b,x)] = K[(a,z),(b,z)] = Σ w η (X_a X_b + Z_a Z_b)
+///   K[(a,x),(b,z)] = Σ w η (Z_a X_b − X_a Z_b)
+/// ```
+///
+/// and `Σ w η X_a X_b = ξ_a ξ_b/(4h_x²) (M_1 + (η_a+η_b) M_η + η_a η_b M_ηη)`,
+/// `Σ w η Z_a Z_b = η_a η_b/(4h_z²) (M_1 + (ξ_a+ξ_b) M_ξ + ξ_a ξ_b M_ξξ)`,
+/// `Σ w η X_a Z_b = ξ_a η_b/(4h_x h_z) (M_1 + η_a M_η + ξ_b M_ξ + η_a ξ_b M_ξη)`.
+/// So the particle pass only accumulates six numbers per element (DESIGN §4).
+pub fn element_stiffness(hx: f64, hz: f64, m: &[f64; 6]) -> [f64; 64] {
+    let [m1, mx, me, mxx, mee, mxe] = *m;
+    let mut xx = [[0.0; 4]; 4];
+    let mut zz = [[0.0; 4]; 4];
+    let mut xz = [[0.0; 4]; 4];
+    for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+        for (b, &(xb, eb)) in LOCAL_NODES.iter().enumerate() {
+            xx[a][b] = xa * xb / (4.0 * hx * hx) * (m1 + (ea + eb) * me + ea * eb * mee);
+            zz[a][b] = ea * eb / (4.0 * hz * hz) * (m1 + (xa + xb) * mx + xa * xb * mxx);
+            xz[a][b] = xa * eb / (4.0 * hx * hz) * (m1 + ea * me + xb * mx + ea * xb * mxe);
+        }
+    }
+    let mut k = [0.0; 64];
+    for a in 0..4 {
+        for b in 0..4 {
+            let s = xx[a][b] + zz[a][b];
+            k[8 * (2 * a) + 2 * b] = s;
+            k[8 * (2 * a + 1) + 2 * b + 1] = s;
+            // (a,x),(b,z): Σ w η (Z_a X_b − X_a Z_b) = xz[b][a] − xz[a][b]
+            let c = xz[b][a] - xz[a][b];
+            k[8 * (2 * a) + 2 * b + 1] = c;
+            k[8 * (2 * b + 1) + 2 * a] = c;
+        }
+    }
+    k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The moment form equals direct particle quadrature of `Bᵀ C B`.
+    #[test]
+    fn moments_match_direct_quadrature() {
+        let (hx, hz) = (0.3, 0.7);
+        let pts = [
+            (-0.3, 0.2, 1.5, 2.0),
+            (0.5, -0.6, 0.7, 1.0),
+            (0.9, 0.9, 0.2, 5.0),
+            (-0.8, -0.1, 0.4, 0.3),
+        ];
+        let mut m = [0.0; 6];
+        let mut direct = [0.0; 64];
+        for &(xi, et, w, eta) in &pts {
+            let we = w * eta;
+            m[0] += we;
+            m[1] += we * xi;
+            m[2] += we * et;
+            m[3] += we * xi * xi;
+            m[4] += we * et * et;
+            m[5] += we * xi * et;
+            // rows of B for (δ, γ): δ = Σ X_a u_a − Z_a w_a, γ = Σ Z_a u_a + X_a w_a
+            let mut bd = [0.0; 8];
+            let mut bg = [0.0; 8];
+            for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+                let x = xa * (1.0 + ea * et) / (2.0 * hx);
+                let z = ea * (1.0 + xa * xi) / (2.0 * hz);
+                bd[2 * a] = x;
+                bd[2 * a + 1] = -z;
+                bg[2 * a] = z;
+                bg[2 * a + 1] = x;
+            }
+            for i in 0..8 {
+                for j in 0..8 {
+                    direct[8 * i + j] += we * (bd[i] * bd[j] + bg[i] * bg[j]);
+                }
+            }
+        }
+        let k = element_stiffness(hx, hz, &m);
+        for i in 0..64 {
+            assert!(
+                (k[i] - direct[i]).abs() < 1e-12 * (1.0 + direct[i].abs()),
+                "{i}: {} {}",
+                k[i],
+                direct[i]
+            );
+        }
+    }
+}

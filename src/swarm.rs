@@ -1,0 +1,545 @@
+//! Lagrangian particles: the integration points of every element integral
+//! (paper eq. 19) and the carriers of material identity and stress history.
+//!
+//! Struct of arrays, kept sorted by element after every move so that each
+//! element's particles are contiguous (`cell_start`): the per-element passes
+//! (weights, moments, population control) then run in parallel without
+//! gathering.
+//!
+//! # Weights
+//!
+//! Each element's weights start from the local volume `w⁰ = |Ω_e|/n` and are
+//! corrected to integrate constants and linear functions exactly:
+//! `w_p = w⁰ (λ₀ + λ₁ ξ_p + λ₂ η_p)` with `λ` solving the 3 × 3 system
+//! `Σ_p w_p {1, ξ_p, η_p} = {|Ω_e|, 0, 0}`. When the correction would make a
+//! weight smaller than a tenth of `w⁰`, it is scaled back towards the uniform
+//! weights (which still integrate constants exactly), so no weight is ever
+//! negative.
+//!
+//! # Population control
+//!
+//! After advection every element keeps between `min` and `max` particles.
+//! A sparse element is refilled to the target count at the centres of an
+//! `k × k` sub-grid, farthest-first from the particles already there; each new
+//! particle copies material and history from its nearest neighbour (searched in
+//! the element, then in the surrounding ring of elements). A crowded element
+//! loses the particles whose nearest neighbour is closest.
+
+use rayon::prelude::*;
+
+use crate::mesh::Mesh;
+
+/// History variables, present only when the scene models them (each vector
+/// is either empty or one entry per particle).
+#[derive(Clone, Debug, Default)]
+pub struct History {
+    /// Stored deviatoric stress, `τ_xx` (2-D deviator: `τ_zz = −τ_xx`).
+    pub tau_xx: Vec<f64>,
+    /// Stored deviatoric stress, `τ_xz`.
+    pub tau_xz: Vec<f64>,
+    /// Stored pressure (bulk visco-elasticity, eq. 15).
+    pub pressure: Vec<f64>,
+    /// Accumulated plastic strain.
+    pub plastic_strain: Vec<f64>,
+}
+
+impl History {
+    fn columns_mut(&mut self) -> [&mut Vec<f64>; 4] {
+        [
+            &mut self.tau_xx,
+            &mut self.tau_xz,
+            &mut self.pressure,
+            &mut self.plastic_strain,
+        ]
+    }
+    fn columns(&self) -> [&Vec<f64>; 4] {
+        [&self.tau_xx, &self.tau_xz, &self.pressure, &self.plastic_strain]
+    }
+}
+
+/// Population-control limits per element.
+#[derive(Clone, Copy, Debug)]
+pub struct Population {
+    /// Count an element is refilled to.
+    pub target: usize,
+    pub min: usize,
+    pub max: usize,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Swarm {
+    pub x: Vec<f64>,
+    pub z: Vec<f64>,
+    pub material: Vec<u16>,
+    /// Integration weight (an area).
+    pub weight: Vec<f64>,
+    /// Element containing the particle, and its local coordinates.
+    pub element: Vec<u32>,
+    pub xi: Vec<f64>,
+    pub eta: Vec<f64>,
+    pub history: History,
+    /// Particles of element `e` are `cell_start[e] .. cell_start[e + 1]`.
+    pub cell_start: Vec<usize>,
+}
+
+/// A population-control plan for one element: its index, the particles it
+/// keeps, and the new ones (position and the particle each copies).
+type Plan = (usize, Vec<usize>, Vec<(f64, f64, usize)>);
+
+/// What one population-control pass did.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PopulationReport {
+    pub added: usize,
+    pub removed: usize,
+    /// Particles that left the box through an open boundary.
+    pub left_domain: usize,
+}
+
+impl Swarm {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// A regular layout: `kx × kz` particles at sub-cell centres of every
+    /// element, with `kx · kz ≥ per_cell` chosen to follow the element's
+    /// aspect ratio. With `jitter > 0` each particle is displaced by up to
+    /// `jitter` sub-cells (deterministic for a given seed).
+    pub fn regular(mesh: &Mesh, per_cell: usize, jitter: f64, seed: u64) -> Swarm {
+        let mut s = Swarm::default();
+        let mut rng = SplitMix64(seed ^ 0x9e37_79b9_7f4a_7c15);
+        for e in 0..mesh.n_elements() {
+            let (hx, hz) = mesh.element_size(e);
+            let (kx, kz) = sub_grid(per_cell, hx, hz);
+            for j in 0..kz {
+                for i in 0..kx {
+                    let mut xi = -1.0 + (2 * i + 1) as f64 / kx as f64;
+                    let mut eta = -1.0 + (2 * j + 1) as f64 / kz as f64;
+                    if jitter > 0.0 {
+                        xi += jitter * (rng.next_f64() - 0.5) * 2.0 / kx as f64;
+                        eta += jitter * (rng.next_f64() - 0.5) * 2.0 / kz as f64;
+                        xi = xi.clamp(-0.999, 0.999);
+                        eta = eta.clamp(-0.999, 0.999);
+                    }
+                    let (x, z) = mesh.global_position(e, xi, eta);
+                    s.x.push(x);
+                    s.z.push(z);
+                }
+            }
+        }
+        let n = s.x.len();
+        s.material = vec![0; n];
+        s.weight = vec![0.0; n];
+        s.relocate(mesh);
+        s
+    }
+
+    /// Allocates the history columns the scene models.
+    pub fn enable_history(&mut self, stress: bool, pressure: bool, plastic: bool) {
+        let n = self.len();
+        let h = &mut self.history;
+        if stress {
+            h.tau_xx.resize(n, 0.0);
+            h.tau_xz.resize(n, 0.0);
+        }
+        if pressure {
+            h.pressure.resize(n, 0.0);
+        }
+        if plastic {
+            h.plastic_strain.resize(n, 0.0);
+        }
+    }
+
+    /// Bytes carried per particle (for the cost model).
+    pub fn bytes_per_particle(&self) -> usize {
+        let hist = self.history.columns().iter().filter(|c| !c.is_empty()).count();
+        8 * 2 + 2 + 8 + 4 + 8 * 2 + 8 * hist
+    }
+
+    /// Recomputes element and local coordinates of every particle, removes
+    /// those outside the box (open boundaries; periodic x is wrapped), and
+    /// re-sorts the swarm by element. Returns how many left the box.
+    pub fn relocate(&mut self, mesh: &Mesh) -> usize {
+        let n = self.len();
+        let mut element = vec![u32::MAX; n];
+        let mut xi = vec![0.0; n];
+        let mut eta = vec![0.0; n];
+        let xs = &mut self.x;
+        let zs = &self.z;
+        xs.par_iter_mut()
+            .zip(zs.par_iter())
+            .zip(element.par_iter_mut().zip(xi.par_iter_mut().zip(eta.par_iter_mut())))
+            .for_each(|((x, &z), (el, (xi, eta)))| {
+                *x = mesh.wrap_x(*x);
+                if let Some(loc) = mesh.locate(*x, z) {
+                    *el = loc.element as u32;
+                    *xi = loc.xi;
+                    *eta = loc.eta;
+                }
+            });
+        // Counting sort by element; particles outside (u32::MAX) are dropped.
+        let n_el = mesh.n_elements();
+        let mut start = vec![0usize; n_el + 1];
+        let mut left = 0;
+        for &e in &element {
+            if e == u32::MAX {
+                left += 1;
+            } else {
+                start[e as usize + 1] += 1;
+            }
+        }
+        for e in 0..n_el {
+            start[e + 1] += start[e];
+        }
+        let mut order = vec![0usize; n - left];
+        let mut next = start.clone();
+        for (p, &e) in element.iter().enumerate() {
+            if e != u32::MAX {
+                order[next[e as usize]] = p;
+                next[e as usize] += 1;
+            }
+        }
+        let sorted = order.iter().enumerate().all(|(i, &p)| i == p);
+        if !sorted || left > 0 {
+            self.x = gather(&self.x, &order);
+            self.z = gather(&self.z, &order);
+            self.material = gather(&self.material, &order);
+            self.weight = gather(&self.weight, &order);
+            for c in self.history.columns_mut() {
+                if !c.is_empty() {
+                    *c = gather(c, &order);
+                }
+            }
+            self.element = gather(&element, &order);
+            self.xi = gather(&xi, &order);
+            self.eta = gather(&eta, &order);
+        } else {
+            self.element = element;
+            self.xi = xi;
+            self.eta = eta;
+        }
+        self.cell_start = start;
+        left
+    }
+
+    /// Keeps every element between `pop.min` and `pop.max` particles (see the
+    /// module docs). The swarm must be sorted ([`Swarm::relocate`]); it stays sorted.
+    pub fn control_population(&mut self, mesh: &Mesh, pop: Population) -> PopulationReport {
+        let n_el = mesh.n_elements();
+        let needs: Vec<usize> = (0..n_el)
+            .filter(|&e| {
+                let c = self.cell_start[e + 1] - self.cell_start[e];
+                c < pop.min || c > pop.max
+            })
+            .collect();
+        let mut report = PopulationReport::default();
+        if needs.is_empty() {
+            return report;
+        }
+        // Per element to change: the particles to keep (indices) and the new
+        // ones (position, source particle to copy).
+        let plans: Vec<Plan> = needs
+            .par_iter()
+            .map(|&e| {
+                let range = self.cell_start[e]..self.cell_start[e + 1];
+                let count = range.len();
+                if count > pop.max {
+                    (e, self.thin(range, pop.max), Vec::new())
+                } else {
+                    (e, range.clone().collect(), self.refill(mesh, e, pop.target))
+                }
+            })
+            .collect();
+        // Rebuild: untouched elements are copied as they are.
+        let mut keep: Vec<usize> = Vec::with_capacity(self.len());
+        let mut added: Vec<(usize, f64, f64, usize)> = Vec::new(); // (position in output, x, z, source)
+        let mut plan_iter = plans.into_iter().peekable();
+        for e in 0..n_el {
+            if plan_iter.peek().is_some_and(|p| p.0 == e) {
+                let (_, kept, new) = plan_iter.next().expect("peeked");
+                report.removed += (self.cell_start[e + 1] - self.cell_start[e]) - kept.len();
+                keep.extend(kept);
+                for (x, z, src) in new {
+                    added.push((keep.len(), x, z, src));
+                    keep.push(usize::MAX);
+                }
+            } else {
+                keep.extend(self.cell_start[e]..self.cell_start[e + 1]);
+            }
+        }
+        report.added = added.len();
+        // The source of an added particle gives its material and history.
+        let mut source = keep.clone();
+        for &(pos, _, _, src) in &added {
+            source[pos] = src;
+        }
+        self.x = gather(&self.x, &source);
+        self.z = gather(&self.z, &source);
+        for &(pos, x, z, _) in &added {
+            self.x[pos] = x;
+            self.z[pos] = z;
+        }
+        self.material = gather(&self.material, &source);
+        self.weight = gather(&self.weight, &source);
+        for c in self.history.columns_mut() {
+            if !c.is_empty() {
+                *c = gather(c, &source);
+            }
+        }
+        // Re-locate (sorting is a no-op when every new particle sits in its element).
+        self.relocate(mesh);
+        report
+    }
+
+    /// Indices to keep when thinning a crowded element down to `max`: removes,
+    /// one at a time, a particle of the closest pair.
+    fn thin(&self, range: std::ops::Range<usize>, max: usize) -> Vec<usize> {
+        let mut idx: Vec<usize> = range.collect();
+        while idx.len() > max {
+            let mut best = (f64::INFINITY, 0);
+            for a in 0..idx.len() {
+                for b in a + 1..idx.len() {
+                    let d = self.local_distance2(idx[a], idx[b]);
+                    if d < best.0 {
+                        best = (d, b);
+                    }
+                }
+            }
+            idx.swap_remove(best.1);
+        }
+        idx.sort_unstable();
+        idx
+    }
+
+    #[inline]
+    fn local_distance2(&self, a: usize, b: usize) -> f64 {
+        let dx = self.xi[a] - self.xi[b];
+        let dz = self.eta[a] - self.eta[b];
+        dx * dx + dz * dz
+    }
+
+    /// New particles for a sparse element: positions and the particle each copies.
+    fn refill(&self, mesh: &Mesh, e: usize, target: usize) -> Vec<(f64, f64, usize)> {
+        let range = self.cell_start[e]..self.cell_start[e + 1];
+        let (hx, hz) = mesh.element_size(e);
+        let (kx, kz) = sub_grid(target, hx, hz);
+        let mut pts: Vec<(f64, f64)> = range.clone().map(|p| (self.xi[p], self.eta[p])).collect();
+        let mut candidates: Vec<(f64, f64)> = (0..kz)
+            .flat_map(|j| {
+                (0..kx).map(move |i| {
+                    (
+                        -1.0 + (2 * i + 1) as f64 / kx as f64,
+                        -1.0 + (2 * j + 1) as f64 / kz as f64,
+                    )
+                })
+            })
+            .collect();
+        let mut out = Vec::new();
+        while pts.len() < target && !candidates.is_empty() {
+            // Farthest candidate from the current points (in physical distance).
+            let (k, _) = candidates
+                .iter()
+                .enumerate()
+                .map(|(k, &(cx, ce))| {
+                    let d = pts
+                        .iter()
+                        .map(|&(px, pe)| {
+                            let dx = (cx - px) * hx;
+                            let dz = (ce - pe) * hz;
+                            dx * dx + dz * dz
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    (k, d)
+                })
+                .fold((0, -1.0), |a, b| if b.1 > a.1 { b } else { a });
+            let (cx, ce) = candidates.swap_remove(k);
+            let (x, z) = mesh.global_position(e, cx, ce);
+            if let Some(src) = self.nearest(mesh, e, x, z) {
+                out.push((x, z, src));
+            }
+            pts.push((cx, ce));
+        }
+        out
+    }
+
+    /// The nearest particle to `(x, z)`, searching element `e`, then rings of
+    /// elements around it.
+    fn nearest(&self, mesh: &Mesh, e: usize, x: f64, z: f64) -> Option<usize> {
+        let (ei, ej) = mesh.element_ij(e);
+        let max_ring = mesh.nx.max(mesh.nz);
+        for ring in 0..=max_ring {
+            let mut best: Option<(f64, usize)> = None;
+            let r = ring as isize;
+            for dj in -r..=r {
+                for di in -r..=r {
+                    if di.abs() != r && dj.abs() != r {
+                        continue;
+                    }
+                    let j = ej as isize + dj;
+                    let mut i = ei as isize + di;
+                    if j < 0 || j >= mesh.nz as isize {
+                        continue;
+                    }
+                    if mesh.periodic_x {
+                        i = i.rem_euclid(mesh.nx as isize);
+                    } else if i < 0 || i >= mesh.nx as isize {
+                        continue;
+                    }
+                    let f = mesh.element(i as usize, j as usize);
+                    for p in self.cell_start[f]..self.cell_start[f + 1] {
+                        let dx = self.x[p] - x;
+                        let dz = self.z[p] - z;
+                        let d = dx * dx + dz * dz;
+                        if best.is_none_or(|b| d < b.0) {
+                            best = Some((d, p));
+                        }
+                    }
+                }
+            }
+            if let Some((_, p)) = best {
+                return Some(p);
+            }
+        }
+        None
+    }
+
+    /// Integration weights, element by element (module docs).
+    pub fn compute_weights(&mut self, mesh: &Mesh) {
+        let cell_start = &self.cell_start;
+        let xi = &self.xi;
+        let eta = &self.eta;
+        let per_element: Vec<Vec<f64>> = (0..mesh.n_elements())
+            .into_par_iter()
+            .map(|e| {
+                let r = cell_start[e]..cell_start[e + 1];
+                let (hx, hz) = mesh.element_size(e);
+                element_weights(&xi[r.clone()], &eta[r], hx * hz)
+            })
+            .collect();
+        for (e, w) in per_element.into_iter().enumerate() {
+            self.weight[self.cell_start[e]..self.cell_start[e + 1]].copy_from_slice(&w);
+        }
+    }
+
+    /// Particle counts per element.
+    pub fn counts(&self) -> impl Iterator<Item = usize> + '_ {
+        self.cell_start.windows(2).map(|w| w[1] - w[0])
+    }
+}
+
+/// Weights of one element's particles (module docs).
+pub fn element_weights(xi: &[f64], eta: &[f64], area: f64) -> Vec<f64> {
+    let n = xi.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let w0 = area / n as f64;
+    let mut s = nalgebra::Matrix3::<f64>::zeros();
+    for (&a, &b) in xi.iter().zip(eta) {
+        let phi = nalgebra::Vector3::new(1.0, a, b);
+        s += phi * phi.transpose();
+    }
+    let target = nalgebra::Vector3::new(n as f64, 0.0, 0.0);
+    let lambda = match s.lu().solve(&target) {
+        Some(l) if l.iter().all(|v| v.is_finite()) && n >= 3 => l,
+        _ => nalgebra::Vector3::new(1.0, 0.0, 0.0),
+    };
+    // Scale the correction back if a weight would drop below w0/10.
+    let floor = 0.1;
+    let mut scale: f64 = 1.0;
+    for (&a, &b) in xi.iter().zip(eta) {
+        let corr = (lambda[0] - 1.0) + lambda[1] * a + lambda[2] * b;
+        if 1.0 + corr < floor {
+            scale = scale.min((1.0 - floor) / -corr);
+        }
+    }
+    xi.iter()
+        .zip(eta)
+        .map(|(&a, &b)| w0 * (1.0 + scale * ((lambda[0] - 1.0) + lambda[1] * a + lambda[2] * b)))
+        .collect()
+}
+
+/// Sub-grid `kx × kz` with `kx · kz ≥ n`, following the element's aspect ratio.
+pub fn sub_grid(n: usize, hx: f64, hz: f64) -> (usize, usize) {
+    let n = n.max(1);
+    let ratio = (hx / hz).clamp(1e-3, 1e3);
+    let kx = ((n as f64 * ratio).sqrt().round() as usize).clamp(1, n);
+    let kz = n.div_ceil(kx);
+    (kx, kz)
+}
+
+fn gather<T: Copy + Send + Sync>(v: &[T], order: &[usize]) -> Vec<T> {
+    order.par_iter().map(|&i| v[i]).collect()
+}
+
+/// A small deterministic generator for jittered layouts (SplitMix64, Steele et al. 2014).
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_integrate_linear_functions() {
+        let xi = [-0.9, -0.2, 0.4, 0.8, 0.1, -0.5];
+        let eta = [-0.7, 0.6, -0.3, 0.9, 0.0, -0.1];
+        let w = element_weights(&xi, &eta, 2.0);
+        let s0: f64 = w.iter().sum();
+        let s1: f64 = w.iter().zip(&xi).map(|(w, x)| w * x).sum();
+        let s2: f64 = w.iter().zip(&eta).map(|(w, x)| w * x).sum();
+        assert!((s0 - 2.0).abs() < 1e-14 && s1.abs() < 1e-14 && s2.abs() < 1e-14);
+        assert!(w.iter().all(|&v| v > 0.0));
+    }
+
+    #[test]
+    fn weights_never_negative_for_clustered_particles() {
+        // Everything in one corner plus one far particle: the exact correction
+        // would need a negative weight.
+        let xi = [0.9, 0.95, 0.92, 0.97, -0.95];
+        let eta = [0.9, 0.93, 0.97, 0.91, 0.95];
+        let w = element_weights(&xi, &eta, 4.0);
+        assert!(w.iter().all(|&v| v >= 0.0));
+        assert!((w.iter().sum::<f64>() - 4.0).abs() < 1e-13);
+    }
+
+    #[test]
+    fn population_refills_and_thins() {
+        let mesh = Mesh::uniform(4, 4, [0.0, 1.0], [0.0, 1.0], false);
+        let mut s = Swarm::regular(&mesh, 16, 0.0, 1);
+        // Squash all particles of the left column into element 0.
+        for p in 0..s.len() {
+            if s.x[p] < 0.25 {
+                s.x[p] = 0.01 + 0.2 * s.x[p];
+                s.z[p] = 0.01 + 0.2 * s.z[p];
+            }
+        }
+        s.relocate(&mesh);
+        let pop = Population {
+            target: 16,
+            min: 8,
+            max: 32,
+        };
+        let rep = s.control_population(&mesh, pop);
+        assert!(rep.added > 0 && rep.removed > 0);
+        assert!(
+            s.counts().all(|c| (8..=32).contains(&c)),
+            "{:?}",
+            s.counts().collect::<Vec<_>>()
+        );
+    }
+}

@@ -1,0 +1,197 @@
+//! Bad input never panics: each case gets an `Error::Scene` naming the
+//! file, the line and the field.
+
+use std::path::Path;
+
+use vepic::Error;
+use vepic::scene::Scene;
+
+const GOOD: &str = r#"title = "t"
+units = "nondimensional"
+[mesh]
+x = [0.0, 1.0]
+z = [0.0, 1.0]
+nx = 8
+nz = 8
+[materials.a]
+density = 1.0
+viscosity = 1.0
+[[geometry]]
+shape = "everywhere"
+material = "a"
+[boundary]
+left = "free_slip"
+right = "free_slip"
+bottom = "free_slip"
+top = "free_slip"
+[time]
+end = 1.0
+dt_max = 0.1
+"#;
+
+/// Loads `text` and returns (line, field, message) of the error.
+fn error_of(text: &str, overrides: &[&str]) -> (Option<usize>, Option<String>, String) {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    match Scene::from_text(Path::new("bad.toml"), text, &o) {
+        Ok(_) => panic!("accepted:\n{text}\n{overrides:?}"),
+        Err(Error::Scene { location, message }) => {
+            assert_eq!(location.file, Path::new("bad.toml"));
+            (location.line, location.field, message)
+        }
+        Err(e) => panic!("not a scene error: {e}"),
+    }
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).expect("needle") + 1
+}
+
+#[test]
+fn the_good_scene_loads() {
+    Scene::from_text(Path::new("good.toml"), GOOD, &[]).unwrap();
+}
+
+#[test]
+fn malformed_toml_names_the_line() {
+    let text = GOOD.replace("nz = 8", "nz = = 8");
+    let (line, _, msg) = error_of(&text, &[]);
+    assert_eq!(line, Some(line_of(&text, "nz = = 8")), "{msg}");
+}
+
+#[test]
+fn unknown_field_is_denied() {
+    let text = GOOD.replace("viscosity = 1.0", "viscosty = 1.0");
+    let (line, _, msg) = error_of(&text, &[]);
+    assert!(msg.contains("viscosty"), "{msg}");
+    assert_eq!(line, Some(line_of(&text, "viscosty")));
+}
+
+#[test]
+fn negative_or_zero_viscosity_is_refused() {
+    for v in ["-1.0", "0.0", "nan"] {
+        let text = GOOD.replace("viscosity = 1.0", &format!("viscosity = {v}"));
+        let (line, field, msg) = error_of(&text, &[]);
+        assert_eq!(field.as_deref(), Some("materials.a.viscosity"), "{msg}");
+        assert_eq!(line, Some(line_of(&text, "viscosity =")));
+        assert!(msg.contains("positive"), "{msg}");
+    }
+}
+
+#[test]
+fn negative_density_and_bulk_viscosity_are_refused() {
+    let (_, field, _) = error_of(&GOOD.replace("density = 1.0", "density = -3.0"), &[]);
+    assert_eq!(field.as_deref(), Some("materials.a.density"));
+    let (_, field, _) = error_of(
+        &GOOD.replace("viscosity = 1.0", "viscosity = 1.0\nbulk_viscosity = -1e3"),
+        &[],
+    );
+    assert_eq!(field.as_deref(), Some("materials.a.bulk_viscosity"));
+}
+
+#[test]
+fn zero_and_absurd_resolution_are_refused() {
+    let (line, field, _) = error_of(&GOOD.replace("nx = 8", "nx = 0"), &[]);
+    assert_eq!(field.as_deref(), Some("mesh.nx"));
+    assert_eq!(line, Some(6));
+    // 30000² elements would need terabytes.
+    let (_, field, msg) = error_of(GOOD, &["mesh.nx=30000", "mesh.nz=30000"]);
+    assert_eq!(field.as_deref(), Some("mesh.nx"));
+    assert!(msg.contains("GiB") && msg.contains("--set"), "{msg}");
+}
+
+#[test]
+fn geometry_that_assigns_nothing_is_refused() {
+    // No entry at all.
+    let text = format!(
+        "geometry = []\n{}",
+        GOOD.replace("[[geometry]]\nshape = \"everywhere\"\nmaterial = \"a\"\n", "")
+    );
+    let (_, field, _) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("geometry"));
+    // Entries that leave part of the box without material.
+    let text = GOOD.replace("shape = \"everywhere\"", "shape = \"layer\"\nz = [0.0, 0.5]");
+    let (_, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("geometry"), "{msg}");
+    // An entry that lies outside the box.
+    let text = format!("{GOOD}[[geometry]]\nshape = \"circle\"\nmaterial = \"a\"\ncentre = [5.0, 5.0]\nradius = 0.1\n");
+    let (line, field, _) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("geometry.1"));
+    assert_eq!(
+        line,
+        Some(line_of(&text, "shape = \"circle\"") - 1),
+        "the entry's [[geometry]] header"
+    );
+}
+
+#[test]
+fn unknown_material_in_geometry_is_refused() {
+    let (_, field, msg) = error_of(&GOOD.replace("material = \"a\"", "material = \"b\""), &[]);
+    assert_eq!(field.as_deref(), Some("geometry.0.material"));
+    assert!(msg.contains("unknown material `b`"), "{msg}");
+}
+
+#[test]
+fn undetermined_velocity_is_refused() {
+    let text = GOOD
+        .replace("left = \"free_slip\"", "left = \"open\"")
+        .replace("right = \"free_slip\"", "right = \"open\"");
+    let (_, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("boundary"));
+    assert!(msg.contains("horizontal translation"), "{msg}");
+    let text = GOOD.replace("left = \"free_slip\"", "left = \"periodic\"");
+    let (_, field, _) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("boundary.right"));
+}
+
+#[test]
+fn bad_side_names_the_side() {
+    let text = GOOD.replace("top = \"free_slip\"", "top = \"sticky\"");
+    let (line, _, msg) = error_of(&text, &[]);
+    assert_eq!(line, Some(line_of(&text, "sticky")));
+    assert!(msg.contains("sticky"), "{msg}");
+    let text = GOOD.replace("top = \"free_slip\"", "top = { type = \"moving_wall\", vx = 1.0 }");
+    let (_, field, _) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("boundary.top"));
+}
+
+#[test]
+fn analytic_that_does_not_fit_is_refused() {
+    let text = format!("{GOOD}[analytic]\nkind = \"compression\"\nmaterial = \"a\"\n");
+    let (_, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("analytic"));
+    assert!(msg.contains("moving wall"), "{msg}");
+    let text = format!("{GOOD}[[probes]]\nname = \"v\"\nquantity = \"vx\"\npoint = [0.5, 0.5]\nanalytic = true\n");
+    let (_, field, _) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("probes.0.analytic"));
+}
+
+#[test]
+fn bad_probes_are_refused() {
+    let text = format!("{GOOD}[[probes]]\nname = \"v\"\nquantity = \"velocity\"\n");
+    let (_, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("probes.0.quantity"));
+    assert!(msg.contains("known: vx"), "{msg}");
+    let text = format!("{GOOD}[[probes]]\nname = \"v\"\nquantity = \"vx\"\npoint = [2.0, 0.5]\n");
+    let (_, field, _) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("probes.0.point"));
+}
+
+#[test]
+fn overrides_reach_fields_and_are_named() {
+    // An override that makes the scene invalid says so.
+    let (_, field, msg) = error_of(GOOD, &["materials.a.eta=-5"]);
+    assert_eq!(field.as_deref(), Some("materials.a.viscosity"));
+    assert!(msg.contains("--set"), "{msg}");
+    // A malformed override.
+    let (_, _, msg) = error_of(GOOD, &["mesh.nx"]);
+    assert!(msg.contains("KEY=VALUE"), "{msg}");
+    // A good one takes effect.
+    let s = Scene::from_text(
+        Path::new("good.toml"),
+        GOOD,
+        &["mesh.nx=12".into(), "materials.a.eta=3".into()],
+    )
+    .unwrap();
+    assert_eq!(s.spec.mesh.nx, 12);
+    assert_eq!(s.spec.materials[0].viscosity, 3.0);
+}
