@@ -17,10 +17,10 @@
 
 use rayon::prelude::*;
 
-use crate::mesh::{Mesh, shape};
-use crate::rheology::MaterialTable;
+use crate::mesh::{LOCAL_NODES, Location, Mesh, shape};
+use crate::rheology::{MaterialTable, SmoothingWeights, rotate_history, strain_rate};
 use crate::stokes::ElementCoefficients;
-use crate::swarm::Swarm;
+use crate::swarm::{History, Swarm};
 
 /// Fills `coeffs` from the particles.
 ///
@@ -28,6 +28,18 @@ use crate::swarm::Swarm;
 /// (for the Earth `g_z < 0`) the body force is `f = ρ g`, and eq. 18's right
 /// side is `∫ N f dΩ`, so a dense particle pushes its element's nodes along
 /// `g`, i.e. down.
+///
+/// Stress history (eq. 16): the new stress is `τ = 2 η_eff D̂(u) + χ` with
+/// the known `χ = a τ̃_h` ([`crate::rheology`]). In the weak form
+/// `∫ τ : D(v) = ∫ (2 η_eff D̂(u) + χ) : D(v)`, and for a 2-D deviator
+/// `χ : D(v) = χ_xx (∂v_x/∂x − ∂v_z/∂z) + χ_xz (∂v_x/∂z + ∂v_z/∂x)`, so `χ`
+/// enters the right side as `−Σ_p w_p (χ_xx X_a + χ_xz Z_a)` on `v_x` and
+/// `−Σ_p w_p (χ_xz X_a − χ_xx Z_a)` on `v_z` of node `a`, with
+/// `X_a = ∂N_a/∂x`, `Z_a = ∂N_a/∂z`.
+///
+/// Pressure history (eq. 15): each particle obeys `p = −ξ_eff D_kk + q`,
+/// `q = b p_h`; the element mean is `p_e = −ξ̄ ḋ_e + q̄`, i.e. compliance
+/// `c_e = Σw/Σwξ_eff` and source `s_e = Σwq/Σwξ_eff`.
 pub fn gather_coefficients(
     mesh: &Mesh,
     swarm: &Swarm,
@@ -40,6 +52,10 @@ pub fn gather_coefficients(
     coeffs.force.resize(n_el, [0.0; 8]);
     coeffs.bulk_compliance.resize(n_el, 0.0);
     coeffs.bulk_source.resize(n_el, 0.0);
+    let hist = &swarm.history;
+    let stress = hist.has_stress();
+    let pressure = hist.has_pressure();
+    let h = table.interval;
     let ElementCoefficients {
         viscosity_moments,
         force,
@@ -52,10 +68,12 @@ pub fn gather_coefficients(
         .zip(bulk_compliance.par_iter_mut().zip(bulk_source.par_iter_mut()))
         .enumerate()
         .for_each(|(e, ((m, f), (c, s)))| {
+            let (hx, hz) = mesh.element_size(e);
             let mut mm = [0.0; 6];
             let mut ff = [0.0; 8];
             let mut wsum = 0.0;
             let mut xisum = 0.0;
+            let mut qsum = 0.0;
             for p in swarm.cell_start[e]..swarm.cell_start[e + 1] {
                 let mat = swarm.material[p] as usize;
                 let w = swarm.weight[p];
@@ -75,17 +93,112 @@ pub fn gather_coefficients(
                         ff[2 * a + 1] += wr * n[a] * gravity[1];
                     }
                 }
+                let a_hist = table.history_factor[mat];
+                if stress && a_hist != 0.0 {
+                    let (rxx, rxz) = rotate_history(hist.tau_xx[p], hist.tau_xz[p], hist.spin[p], h);
+                    let (cxx, cxz) = (w * a_hist * rxx, w * a_hist * rxz);
+                    for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+                        let dx = xa * (1.0 + ea * eta) / (2.0 * hx);
+                        let dz = ea * (1.0 + xa * xi) / (2.0 * hz);
+                        ff[2 * a] -= cxx * dx + cxz * dz;
+                        ff[2 * a + 1] -= cxz * dx - cxx * dz;
+                    }
+                }
                 wsum += w;
                 xisum += w * table.bulk_viscosity[mat];
+                if pressure {
+                    qsum += w * table.pressure_factor[mat] * hist.pressure[p];
+                }
             }
             *m = mm;
             *f = ff;
             // Compliance 1/ξ_e; 0 (incompressible) when any particle is.
-            *c = if wsum > 0.0 && xisum.is_finite() && xisum > 0.0 {
-                wsum / xisum
+            if wsum > 0.0 && xisum.is_finite() && xisum > 0.0 {
+                *c = wsum / xisum;
+                *s = qsum / xisum;
             } else {
-                0.0
-            };
-            *s = 0.0;
+                *c = 0.0;
+                *s = 0.0;
+            }
         });
+}
+
+/// After a solve, each particle's stress and pressure at the end of the step
+/// `dt` ([`crate::rheology`], "Smoothing"): with `τ_e = R(h) τ` the history
+/// the solve used and `τ_new = 2 η_eff D̂ + a τ_e` its new stress,
+/// `τ ← R(dt) τ + φ (τ_new − τ_e)`; likewise `p ← p + φ_p (p_new − p)` with
+/// `p_new = −ξ_eff ḋ_e + b p` (the element pressure where incompressible).
+/// Viscous materials take `τ = 2 η D̂`. The spin is stored for the next step.
+pub fn update_history(
+    mesh: &Mesh,
+    swarm: &mut Swarm,
+    table: &MaterialTable,
+    weights: &SmoothingWeights,
+    velocity: &[f64],
+    element_pressure: &[f64],
+) {
+    let h = table.interval;
+    let dt = weights.dt;
+    let (element, xi_s, eta_s, material) = (&swarm.element, &swarm.xi, &swarm.eta, &swarm.material);
+    let hist = &mut swarm.history;
+    let stress = hist.has_stress();
+    let pressure = hist.has_pressure();
+    let n = element.len();
+    if stress {
+        let History {
+            tau_xx, tau_xz, spin, ..
+        } = hist;
+        (0..n)
+            .into_par_iter()
+            .zip(tau_xx.par_iter_mut().zip(tau_xz.par_iter_mut()))
+            .zip(spin.par_iter_mut())
+            .for_each(|((p, (txx, txz)), w)| {
+                let mat = material[p] as usize;
+                let loc = Location {
+                    element: element[p] as usize,
+                    xi: xi_s[p],
+                    eta: eta_s[p],
+                };
+                let (dxx, dxz, _, wxz) = strain_rate(mesh.velocity_gradient(velocity, loc));
+                let eta_eff = table.viscosity[mat];
+                let a = table.history_factor[mat];
+                if a == 0.0 {
+                    (*txx, *txz) = (2.0 * eta_eff * dxx, 2.0 * eta_eff * dxz);
+                } else {
+                    let (exx, exz) = rotate_history(*txx, *txz, *w, h);
+                    let (nxx, nxz) = (2.0 * eta_eff * dxx + a * exx, 2.0 * eta_eff * dxz + a * exz);
+                    let (rxx, rxz) = rotate_history(*txx, *txz, *w, dt);
+                    let phi = weights.shear[mat];
+                    *txx = rxx + phi * (nxx - exx);
+                    *txz = rxz + phi * (nxz - exz);
+                }
+                *w = wxz;
+            });
+    }
+    if pressure {
+        // Element mean divergences, for the particles' bulk law.
+        let div: Vec<f64> = (0..mesh.n_elements())
+            .into_par_iter()
+            .map(|e| {
+                let (hx, hz) = mesh.element_size(e);
+                let u = crate::stokes::element_values(mesh, velocity, e);
+                crate::stokes::divergence_operator(hx, hz)
+                    .iter()
+                    .zip(&u)
+                    .map(|(b, v)| b * v)
+                    .sum()
+            })
+            .collect();
+        hist.pressure.par_iter_mut().enumerate().for_each(|(p, pp)| {
+            let mat = material[p] as usize;
+            let e = element[p] as usize;
+            let xi_eff = table.bulk_viscosity[mat];
+            if xi_eff.is_finite() {
+                let p_new = -xi_eff * div[e] + table.pressure_factor[mat] * *pp;
+                *pp += weights.bulk[mat] * (p_new - *pp);
+            } else {
+                *pp = element_pressure[e];
+            }
+        });
+    }
 }

@@ -115,6 +115,7 @@ pub fn time_resolution(
         factorisation: pick(|t| t.factorisation),
         solve: pick(|t| t.solve),
         advection: pick(|t| t.advection),
+        history: pick(|t| t.history),
         population: pick(|t| t.population),
         total: pick(|t| t.total),
     };

@@ -26,6 +26,12 @@ pub enum SideCondition {
     MovingWall { normal_velocity: f64, until: Option<f64> },
     /// Left and right are the same line.
     Periodic,
+    /// A homogeneous flow `v = G (x − c)` prescribed on the side (both
+    /// components): pure shear, simple shear or rigid rotation through a
+    /// fixed box. The side does not move; material leaves through it where
+    /// the flow points out (and is removed) and enters where it points in
+    /// (population control refills those elements).
+    Flow { gradient: [[f64; 2]; 2], centre: [f64; 2] },
 }
 
 /// The four sides.
@@ -82,7 +88,17 @@ impl SideCondition {
             SideCondition::MovingWall { normal_velocity, until } => {
                 (Some(if active(&until) { normal_velocity } else { 0.0 }), None)
             }
+            // Values depend on position: see `constraints`.
+            SideCondition::Flow { .. } => (Some(0.0), Some(0.0)),
         }
+    }
+
+    /// Whether material may cross the side (it is then not clamped back).
+    pub fn lets_material_through(&self) -> bool {
+        matches!(
+            self,
+            SideCondition::Open | SideCondition::Periodic | SideCondition::Flow { .. }
+        )
     }
 
     /// Which components the condition fixes: `(normal, tangential)`.
@@ -117,6 +133,18 @@ impl Boundary {
         }
     }
 
+    /// The first time after `t` at which a side's velocity switches off.
+    pub fn next_event(&self, t: f64) -> Option<f64> {
+        Side::ALL
+            .iter()
+            .filter_map(|&s| match self.side(s) {
+                SideCondition::Velocity { until, .. } | SideCondition::MovingWall { until, .. } => until,
+                _ => None,
+            })
+            .filter(|&u| u > t * (1.0 + 1e-12) + 1e-300)
+            .reduce(f64::min)
+    }
+
     /// Whether any wall moves at some time.
     pub fn moves(&self) -> bool {
         Side::ALL.iter().any(|&s| match self.side(s) {
@@ -143,7 +171,14 @@ impl Boundary {
                 let (comp, value) = if pass == 0 { (1 - nc, tangential) } else { (nc, normal) };
                 let Some(v) = value else { continue };
                 for n in side_nodes(mesh, s) {
-                    c.fixed[2 * n + comp] = Some(v);
+                    c.fixed[2 * n + comp] = Some(match self.side(s) {
+                        SideCondition::Flow { gradient: g, centre } => {
+                            let (x, z) = mesh.node_position(n);
+                            let d = [x - centre[0], z - centre[1]];
+                            g[comp][0] * d[0] + g[comp][1] * d[1]
+                        }
+                        _ => v,
+                    });
                 }
             }
         }

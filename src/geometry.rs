@@ -83,11 +83,13 @@ impl Shape {
     }
 }
 
-/// A shape and the material it assigns.
+/// A shape, the material it assigns and, optionally, the initial
+/// deviatoric stress `(τ_xx, τ_xz)` of its particles.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Region {
     pub shape: Shape,
     pub material: u16,
+    pub initial_stress: Option<[f64; 2]>,
 }
 
 /// The material at `(x, z)`: the last region containing the point.

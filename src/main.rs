@@ -115,7 +115,7 @@ fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
         spec.particles.population.max
     );
     println!("models:");
-    for line in vepic::rheology::Terms::from_materials(&spec.materials).describe() {
+    for line in vepic::rheology::Terms::from_materials(&spec.materials).describe(spec.elastic.as_ref()) {
         println!("  - {line}");
     }
     println!("materials:");

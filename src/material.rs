@@ -13,8 +13,12 @@ pub struct Material {
     pub density: f64,
     /// Shear viscosity `η` (eq. 6).
     pub viscosity: f64,
-    /// Bulk viscosity `ξ` (eq. 7); `None` is incompressible.
+    /// Bulk viscosity `ξ` (eq. 7); `None` is no viscous volume change.
     pub bulk_viscosity: Option<f64>,
+    /// Shear modulus `μ` (eq. 6); `None` is purely viscous in shear.
+    pub shear_modulus: Option<f64>,
+    /// Bulk modulus `K_e` (eq. 7); `None` is no elastic volume change.
+    pub bulk_modulus: Option<f64>,
 }
 
 impl Material {
@@ -25,6 +29,8 @@ impl Material {
             density,
             viscosity,
             bulk_viscosity: None,
+            shear_modulus: None,
+            bulk_modulus: None,
         }
     }
 
@@ -34,14 +40,20 @@ impl Material {
         self
     }
 
-    /// Bulk compliance `1/ξ` (0 when incompressible).
-    #[inline]
-    pub fn bulk_compliance(&self) -> f64 {
-        self.bulk_viscosity.map_or(0.0, |xi| 1.0 / xi)
-    }
-
     /// Whether the material can change volume.
     pub fn is_compressible(&self) -> bool {
-        self.bulk_viscosity.is_some()
+        self.bulk_viscosity.is_some() || self.bulk_modulus.is_some()
+    }
+
+    /// Shear relaxation time `α = η/μ` (`None` when purely viscous).
+    pub fn relaxation_time(&self) -> Option<f64> {
+        self.shear_modulus.map(|mu| self.viscosity / mu)
+    }
+
+    /// Bulk relaxation time `β = ξ/K` (`None` without a bulk modulus; ∞
+    /// for an elastic bulk without bulk viscosity).
+    pub fn bulk_relaxation_time(&self) -> Option<f64> {
+        self.bulk_modulus
+            .map(|k| self.bulk_viscosity.map_or(f64::INFINITY, |xi| xi / k))
     }
 }

@@ -16,7 +16,7 @@ pub enum Quantity {
     Pressure,
     /// Deviatoric strain-rate invariant `sqrt(½ D̂_ij D̂_ij)`.
     StrainRate,
-    /// Deviatoric stress `τ_xx` (viscous: `2 η D̂_xx`).
+    /// Deviatoric stress `τ_xx` (the particles' stress; viscous: `2 η D̂_xx`).
     TauXx,
     /// Deviatoric stress `τ_xz`.
     TauXz,
@@ -48,9 +48,11 @@ impl Quantity {
             .map(|(n, _)| *n)
             .unwrap_or("?")
     }
-    /// Quantities carried by particles (stress), averaged over particles.
-    fn is_particle_quantity(self) -> bool {
+    /// Quantities carried by particles (stress, and pressure when the
+    /// particles carry its history), averaged over particles.
+    fn is_particle_quantity(self, model: &Model) -> bool {
         matches!(self, Quantity::TauXx | Quantity::TauXz | Quantity::SqrtJ2)
+            || (self == Quantity::Pressure && model.swarm.history.has_pressure())
     }
 }
 
@@ -108,20 +110,21 @@ impl Tracer {
     }
 }
 
-/// All probe values and their analytic values at the model's current time.
-pub fn evaluate_all(model: &Model) -> (Vec<f64>, Vec<Option<f64>>) {
+/// All probe values, and their analytic values at model time `time`.
+pub fn evaluate_all(model: &Model, time: f64) -> (Vec<f64>, Vec<Option<f64>>) {
     let values = model.probes.iter().map(|p| evaluate(model, p)).collect();
     let analytic = model
         .probes
         .iter()
         .map(|p| {
             let a = p.analytic.as_ref()?;
+            // Homogeneous solutions do not depend on the position.
             let (start, lagrangian) = match p.site {
                 Site::Tracer { x, z, .. } => ((x, z), true),
                 Site::Point { x, z } => ((x, z), false),
-                _ => return None,
+                Site::Region { .. } | Site::Domain => ((0.0, 0.0), false),
             };
-            a.value(p.quantity, start, lagrangian, model.time)
+            a.value(p.quantity, start, lagrangian, time)
         })
         .collect();
     (values, analytic)
@@ -182,7 +185,7 @@ fn point_value(model: &Model, q: Quantity, x: f64, z: f64) -> f64 {
     let Some(loc) = model.mesh.locate(x, z) else {
         return f64::NAN;
     };
-    if q.is_particle_quantity() {
+    if q.is_particle_quantity(model) {
         // The weighted mean of the element's particles.
         let s = &model.swarm;
         let r = s.cell_start[loc.element]..s.cell_start[loc.element + 1];
@@ -224,12 +227,20 @@ fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
 
 /// A quantity at particle `p`.
 fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
-    if !q.is_particle_quantity() {
+    if !q.is_particle_quantity(model) {
         return field_value(model, q, loc);
     }
-    let eta = model.materials[model.swarm.material[p] as usize].viscosity;
-    let (dxx, dxz, _, _) = strain_rate(model.mesh.velocity_gradient(&model.solution.velocity, loc));
-    let (txx, txz) = (2.0 * eta * dxx, 2.0 * eta * dxz);
+    let h = &model.swarm.history;
+    if q == Quantity::Pressure {
+        return h.pressure[p];
+    }
+    let (txx, txz) = if h.has_stress() {
+        (h.tau_xx[p], h.tau_xz[p])
+    } else {
+        let eta = model.materials[model.swarm.material[p] as usize].viscosity;
+        let (dxx, dxz, _, _) = strain_rate(model.mesh.velocity_gradient(&model.solution.velocity, loc));
+        (2.0 * eta * dxx, 2.0 * eta * dxz)
+    };
     match q {
         Quantity::TauXx => txx,
         Quantity::TauXz => txz,

@@ -20,6 +20,7 @@ use crate::geometry::{Region, Shape, material_at};
 use crate::material::Material;
 use crate::mesh::Mesh;
 use crate::probe::{Probe, Quantity, Site};
+use crate::rheology::{ElasticSettings, HistoryScheme};
 use crate::stepper::{ModelSpec, ParticleSettings, TimeControl};
 use crate::stokes::StokesSettings;
 use crate::swarm::Population;
@@ -50,6 +51,7 @@ pub struct SceneFile {
     pub time: TimeFile,
     #[serde(default)]
     pub solver: SolverFile,
+    pub elasticity: Option<ElasticityFile>,
     #[serde(default)]
     pub probes: Vec<ProbeFile>,
     pub analytic: Option<AnalyticFile>,
@@ -113,6 +115,10 @@ pub struct MaterialFile {
     pub viscosity: f64,
     #[serde(alias = "xi")]
     pub bulk_viscosity: Option<f64>,
+    #[serde(alias = "mu")]
+    pub shear_modulus: Option<f64>,
+    #[serde(alias = "K")]
+    pub bulk_modulus: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -120,31 +126,51 @@ pub struct MaterialFile {
 pub enum GeometryFile {
     Everywhere {
         material: String,
+        stress: Option<[f64; 2]>,
     },
     Layer {
         material: String,
         z: [f64; 2],
+        stress: Option<[f64; 2]>,
     },
     Rectangle {
         material: String,
         x: [f64; 2],
         z: [f64; 2],
+        stress: Option<[f64; 2]>,
     },
     Circle {
         material: String,
         centre: [f64; 2],
         radius: f64,
+        stress: Option<[f64; 2]>,
     },
     Polygon {
         material: String,
         vertices: Vec<[f64; 2]>,
+        stress: Option<[f64; 2]>,
     },
     BelowCosine {
         material: String,
         z0: f64,
         amplitude: f64,
         wavelength: f64,
+        stress: Option<[f64; 2]>,
     },
+}
+
+impl GeometryFile {
+    /// The initial deviatoric stress `[τ_xx, τ_xz]` the entry gives its particles.
+    pub fn stress(&self) -> Option<[f64; 2]> {
+        match self {
+            GeometryFile::Everywhere { stress, .. }
+            | GeometryFile::Layer { stress, .. }
+            | GeometryFile::Rectangle { stress, .. }
+            | GeometryFile::Circle { stress, .. }
+            | GeometryFile::Polygon { stress, .. }
+            | GeometryFile::BelowCosine { stress, .. } => *stress,
+        }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -157,7 +183,7 @@ pub struct BoundaryFile {
 }
 
 /// A side: a plain name (`"free_slip"`, `"no_slip"`, `"open"`, `"periodic"`)
-/// or a table with `type` (`velocity`, `moving_wall` and the plain names).
+/// or a table with `type` (`velocity`, `moving_wall`, `flow` and the plain names).
 #[derive(Debug, Clone, PartialEq)]
 pub enum SideFile {
     FreeSlip,
@@ -173,6 +199,10 @@ pub enum SideFile {
         vx: Option<f64>,
         vz: Option<f64>,
         until: Option<f64>,
+    },
+    Flow {
+        gradient: [[f64; 2]; 2],
+        centre: [f64; 2],
     },
 }
 
@@ -194,6 +224,11 @@ enum SideTable {
         vx: Option<f64>,
         vz: Option<f64>,
         until: Option<f64>,
+    },
+    Flow {
+        gradient: [[f64; 2]; 2],
+        #[serde(default)]
+        centre: [f64; 2],
     },
 }
 
@@ -225,6 +260,7 @@ impl<'de> Deserialize<'de> for SideFile {
                     SideTable::Periodic => SideFile::Periodic,
                     SideTable::Velocity { vx, vz, until } => SideFile::Velocity { vx, vz, until },
                     SideTable::MovingWall { vx, vz, until } => SideFile::MovingWall { vx, vz, until },
+                    SideTable::Flow { gradient, centre } => SideFile::Flow { gradient, centre },
                 })
             }
         }
@@ -253,6 +289,18 @@ impl Default for TimeFile {
             courant: 0.5,
         }
     }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ElasticityFile {
+    /// The elastic step; default `dt_e_fraction` × the shortest relaxation time.
+    pub dt_e: Option<f64>,
+    pub dt_e_fraction: Option<f64>,
+    /// "exponential" (default) or "first_order".
+    pub scheme: Option<String>,
+    /// Smooth the history over dt_e (default true); false: the interval is dt.
+    pub smoothing: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -312,6 +360,12 @@ pub struct RegionFile {
 pub enum AnalyticFile {
     /// The paper's §4 compression test; `material` names the sample.
     Compression { material: String },
+    /// Simple shear of a Maxwell layer (Farrington et al. 2014).
+    MaxwellShear { material: String },
+    /// Build-up under pure shear at a constant strain rate.
+    StressBuildup { material: String },
+    /// Relaxation of the initial stress of `material`.
+    Relaxation { material: String },
 }
 
 // ---------------------------------------------------------------------------
@@ -496,7 +550,13 @@ fn locate(text: &str, field: &str) -> (Option<usize>, Option<usize>) {
 }
 
 /// Symbol aliases accepted by `--set` for material fields (the paper's letters).
-const ALIASES: &[(&str, &str)] = &[("eta", "viscosity"), ("xi", "bulk_viscosity"), ("rho", "density")];
+const ALIASES: &[(&str, &str)] = &[
+    ("eta", "viscosity"),
+    ("xi", "bulk_viscosity"),
+    ("rho", "density"),
+    ("mu", "shear_modulus"),
+    ("K", "bulk_modulus"),
+];
 
 /// Applies `key.path=value` overrides; values are TOML (`1e5`, `"open"`,
 /// `[0, 1]`, `{ type = "moving_wall", vz = -1 }`), bare words are strings.
@@ -739,13 +799,21 @@ impl Validator<'_> {
                 None => None,
             };
             index.insert(name.clone(), materials.len() as u16);
+            let modulus = |key: &str, v: Option<f64>, what: &str| -> Result<Option<f64>> {
+                v.map(|v| self.positive(&format!("{base}.{key}"), v, what)).transpose()
+            };
+            let shear_modulus = modulus("shear_modulus", m.shear_modulus, "the shear modulus")?;
+            let bulk_modulus = modulus("bulk_modulus", m.bulk_modulus, "the bulk modulus")?;
             materials.push(Material {
                 name: name.clone(),
                 density,
                 viscosity,
                 bulk_viscosity: bulk,
+                shear_modulus,
+                bulk_modulus,
             });
         }
+        let elastic = self.elasticity(f.elasticity.as_ref(), &materials)?;
 
         // Boundary.
         let sides = [
@@ -794,7 +862,7 @@ impl Validator<'_> {
         }
         let mut regions = Vec::new();
         for (k, g) in f.geometry.iter().enumerate() {
-            regions.push(self.region(&format!("geometry.{k}"), g, &index)?);
+            regions.push(self.region(&format!("geometry.{k}"), g, &index, &materials)?);
         }
         // Every particle must get a material; every entry must own some particle.
         let swarm = crate::swarm::Swarm::regular(&mesh, target, p.jitter, p.seed);
@@ -858,7 +926,7 @@ impl Validator<'_> {
         // Analytic solution.
         let analytic = match &f.analytic {
             None => None,
-            Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &index)?),
+            Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &regions, &index)?),
         };
 
         // Probes.
@@ -931,16 +999,20 @@ impl Validator<'_> {
                 if !a.provides().contains(&quantity) {
                     return Err(self.err(
                         &format!("{base}.quantity"),
-                        format!("the {} solution does not give `{}`", analytic_name(a), pf.quantity),
+                        format!("the {} solution does not give `{}`", a.name(), pf.quantity),
                     ));
                 }
-                let Some((x, z)) = (match site {
+                let point = match site {
                     Site::Point { x, z } | Site::Tracer { x, z, .. } => Some((x, z)),
                     _ => None,
-                }) else {
-                    return Err(self.err(&base, "an analytic value needs a point or tracer probe"));
                 };
                 if let (Analytic::Compression(_), Some(AnalyticFile::Compression { material })) = (a, &f.analytic) {
+                    let Some((x, z)) = point else {
+                        return Err(self.err(
+                            &base,
+                            "the compression solution varies in space: its probes need a point or tracer",
+                        ));
+                    };
                     let here = material_at(&regions, x, z).map(|m| materials[m as usize].name.as_str());
                     // The analytic field holds in the sample and, when the far side is
                     // open, in the background too; pressure and stress only in the sample.
@@ -982,7 +1054,65 @@ impl Validator<'_> {
             time: TimeControl { courant, dt_max, end },
             stokes,
             probes,
+            elastic,
         })
+    }
+
+    /// The elastic time control: present exactly when some material has a
+    /// shear or bulk modulus.
+    fn elasticity(&mut self, e: Option<&ElasticityFile>, materials: &[Material]) -> Result<Option<ElasticSettings>> {
+        let shortest = materials
+            .iter()
+            .flat_map(|m| [m.relaxation_time(), m.bulk_relaxation_time()])
+            .flatten()
+            .fold(f64::INFINITY, f64::min);
+        let any = materials
+            .iter()
+            .any(|m| m.shear_modulus.is_some() || m.bulk_modulus.is_some());
+        if !any {
+            if e.is_some() {
+                return Err(self.err(
+                    "elasticity",
+                    "the scene sets [elasticity] but no material has a shear or bulk modulus; a viscous scene carries no elastic terms",
+                ));
+            }
+            return Ok(None);
+        }
+        let dt_e = match e.and_then(|e| e.dt_e) {
+            Some(v) => self.positive("elasticity.dt_e", v, "dt_e")?,
+            None => {
+                let frac = e.and_then(|e| e.dt_e_fraction).unwrap_or(0.1);
+                let frac = self.positive("elasticity.dt_e_fraction", frac, "dt_e_fraction")?;
+                if !shortest.is_finite() {
+                    return Err(self.err(
+                        "elasticity.dt_e",
+                        "no material has a finite relaxation time (elastic bulk without bulk viscosity): give dt_e",
+                    ));
+                }
+                frac * shortest
+            }
+        };
+        let scheme = match e.and_then(|e| e.scheme.as_deref()).unwrap_or("exponential") {
+            "exponential" => HistoryScheme::Exponential,
+            "first_order" => HistoryScheme::FirstOrder,
+            other => {
+                return Err(self.err(
+                    "elasticity.scheme",
+                    format!("unknown history scheme `{other}`; known: exponential, first_order"),
+                ));
+            }
+        };
+        let smoothing = e.and_then(|e| e.smoothing).unwrap_or(true);
+        if shortest.is_finite() && dt_e > 0.2 * shortest {
+            self.warnings.push(format!(
+                "dt_e = {dt_e:e} exceeds 0.2 × the shortest relaxation time ({shortest:e}): the elastic history is under-resolved"
+            ));
+        }
+        Ok(Some(ElasticSettings {
+            dt_e,
+            scheme,
+            smoothing,
+        }))
     }
 
     fn side(&self, field: &str, side: Side, s: &SideFile) -> Result<SideCondition> {
@@ -1023,19 +1153,36 @@ impl Validator<'_> {
                     until: until(*u)?,
                 }
             }
+            SideFile::Flow { gradient, centre } => {
+                for v in gradient.iter().flatten() {
+                    self.finite(&format!("{field}.gradient"), *v)?;
+                }
+                self.finite(&format!("{field}.centre"), centre[0])?;
+                self.finite(&format!("{field}.centre"), centre[1])?;
+                SideCondition::Flow {
+                    gradient: *gradient,
+                    centre: *centre,
+                }
+            }
         })
     }
 
-    fn region(&self, base: &str, g: &GeometryFile, index: &BTreeMap<String, u16>) -> Result<Region> {
+    fn region(
+        &self,
+        base: &str,
+        g: &GeometryFile,
+        index: &BTreeMap<String, u16>,
+        materials: &[Material],
+    ) -> Result<Region> {
         let (material, shape) = match g {
-            GeometryFile::Everywhere { material } => (material, Shape::Everywhere),
-            GeometryFile::Layer { material, z } => (
+            GeometryFile::Everywhere { material, .. } => (material, Shape::Everywhere),
+            GeometryFile::Layer { material, z, .. } => (
                 material,
                 Shape::Layer {
                     z: self.range(&format!("{base}.z"), *z)?,
                 },
             ),
-            GeometryFile::Rectangle { material, x, z } => (
+            GeometryFile::Rectangle { material, x, z, .. } => (
                 material,
                 Shape::Rectangle {
                     x: self.range(&format!("{base}.x"), *x)?,
@@ -1046,6 +1193,7 @@ impl Validator<'_> {
                 material,
                 centre,
                 radius,
+                ..
             } => {
                 self.finite(&format!("{base}.centre"), centre[0])?;
                 self.finite(&format!("{base}.centre"), centre[1])?;
@@ -1057,7 +1205,7 @@ impl Validator<'_> {
                     },
                 )
             }
-            GeometryFile::Polygon { material, vertices } => {
+            GeometryFile::Polygon { material, vertices, .. } => {
                 if vertices.len() < 3 {
                     return Err(self.err(&format!("{base}.vertices"), "a polygon needs at least 3 vertices"));
                 }
@@ -1078,6 +1226,7 @@ impl Validator<'_> {
                 z0,
                 amplitude,
                 wavelength,
+                ..
             } => (
                 material,
                 Shape::BelowCosine {
@@ -1094,7 +1243,25 @@ impl Validator<'_> {
                 format!("unknown material `{material}`; the scene defines: {}", known.join(", ")),
             ));
         };
-        Ok(Region { shape, material: m })
+        let initial_stress = match g.stress() {
+            Some(st) => {
+                self.finite(&format!("{base}.stress"), st[0])?;
+                self.finite(&format!("{base}.stress"), st[1])?;
+                if materials[m as usize].shear_modulus.is_none() {
+                    return Err(self.err(
+                        &format!("{base}.stress"),
+                        format!("material `{material}` has no shear modulus, so it keeps no stress: an initial stress needs an elastic material"),
+                    ));
+                }
+                Some(st)
+            }
+            None => None,
+        };
+        Ok(Region {
+            shape,
+            material: m,
+            initial_stress,
+        })
     }
 
     fn analytic(
@@ -1103,6 +1270,7 @@ impl Validator<'_> {
         boundary: &Boundary,
         mesh: &Mesh,
         materials: &[Material],
+        regions: &[Region],
         index: &BTreeMap<String, u16>,
     ) -> Result<Analytic> {
         match a {
@@ -1141,15 +1309,97 @@ impl Validator<'_> {
                     x_axis: mesh.x_range()[0],
                     viscosity: m.viscosity,
                     bulk_viscosity: m.bulk_viscosity,
+                    shear_modulus: m.shear_modulus,
+                    bulk_modulus: m.bulk_modulus,
+                }))
+            }
+            AnalyticFile::MaxwellShear { material } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let (
+                    SideCondition::Velocity {
+                        vx,
+                        vz: 0.0,
+                        until: Some(until),
+                    },
+                    SideCondition::NoSlip,
+                ) = (boundary.top, boundary.bottom)
+                else {
+                    return Err(self.err(
+                        "analytic",
+                        "the maxwell_shear solution needs a no-slip base and a top moving sideways until a time: top = { type = \"velocity\", vx = V, vz = 0.0, until = T }",
+                    ));
+                };
+                if !boundary.periodic_x() {
+                    return Err(self.err(
+                        "analytic",
+                        "the maxwell_shear solution needs periodic left and right sides",
+                    ));
+                }
+                Ok(Analytic::MaxwellShear(crate::analytic::MaxwellShear {
+                    speed: vx,
+                    height: mesh.height(),
+                    until,
+                    viscosity: m.viscosity,
+                    shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
+                }))
+            }
+            AnalyticFile::StressBuildup { material } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let sides = [boundary.left, boundary.right, boundary.bottom, boundary.top];
+                let SideCondition::Flow { gradient: g, .. } = sides[0] else {
+                    return Err(self.err("analytic", "the stress_buildup solution needs a pure-shear flow on every side: { type = \"flow\", gradient = [[e, 0], [0, -e]] }"));
+                };
+                if sides.iter().any(|s| *s != sides[0]) || g[0][1] != 0.0 || g[1][0] != 0.0 || g[0][0] != -g[1][1] {
+                    return Err(self.err("analytic", "the stress_buildup solution needs the same pure-shear flow gradient [[e, 0], [0, -e]] on every side"));
+                }
+                Ok(Analytic::StressBuildup(crate::analytic::StressBuildup {
+                    strain_rate: g[0][0],
+                    viscosity: m.viscosity,
+                    shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
+                }))
+            }
+            AnalyticFile::Relaxation { material } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let k = index[material.as_str()];
+                let initial = regions
+                    .iter()
+                    .rev()
+                    .find(|r| r.material == k)
+                    .and_then(|r| r.initial_stress);
+                let Some(initial) = initial else {
+                    return Err(self.err("analytic", format!("the relaxation solution needs an initial stress on `{material}`'s geometry entry (stress = [τ_xx, τ_xz])")));
+                };
+                if regions.iter().any(|r| r.material != k) {
+                    return Err(self.err(
+                        "analytic",
+                        format!("the relaxation solution needs `{material}` to fill the box"),
+                    ));
+                }
+                Ok(Analytic::Relaxation(crate::analytic::Relaxation {
+                    initial,
+                    relaxation_time: m.relaxation_time().unwrap_or(f64::INFINITY),
                 }))
             }
         }
     }
-}
 
-fn analytic_name(a: &Analytic) -> &'static str {
-    match a {
-        Analytic::Compression(_) => "compression",
+    fn elastic_material<'m>(
+        &self,
+        name: &str,
+        materials: &'m [Material],
+        index: &BTreeMap<String, u16>,
+    ) -> Result<&'m Material> {
+        let Some(&k) = index.get(name) else {
+            return Err(self.err("analytic.material", format!("unknown material `{name}`")));
+        };
+        let m = &materials[k as usize];
+        if m.shear_modulus.is_none() {
+            return Err(self.err(
+                "analytic.material",
+                format!("material `{name}` has no shear modulus: this solution is for a Maxwell material"),
+            ));
+        }
+        Ok(m)
     }
 }
 

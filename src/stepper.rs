@@ -12,14 +12,14 @@
 
 use std::time::Instant;
 
-use crate::assembly::gather_coefficients;
+use crate::assembly::{gather_coefficients, update_history};
 use crate::boundary::{Boundary, Side, SideCondition};
 use crate::error::{Error, Phase, Result};
 use crate::geometry::{Region, material_at};
 use crate::material::Material;
 use crate::mesh::Mesh;
 use crate::probe::{Probe, Tracer};
-use crate::rheology::{MaterialTable, Terms};
+use crate::rheology::{ElasticSettings, MaterialTable, Terms};
 use crate::stokes::{
     ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
 };
@@ -61,6 +61,8 @@ pub struct ModelSpec {
     pub time: TimeControl,
     pub stokes: StokesSettings,
     pub probes: Vec<Probe>,
+    /// Elastic time control, when some material has a shear or bulk modulus.
+    pub elastic: Option<ElasticSettings>,
 }
 
 /// Wall-clock seconds of each phase of one step.
@@ -74,6 +76,8 @@ pub struct PhaseTimes {
     /// Triangular solves and pressure iterations.
     pub solve: f64,
     pub advection: f64,
+    /// Stress and pressure update of the particles.
+    pub history: f64,
     /// Relocation, population control and weights.
     pub population: f64,
     pub total: f64,
@@ -108,6 +112,7 @@ pub struct Model {
     pub particles: ParticleSettings,
     pub time_control: TimeControl,
     pub terms: Terms,
+    pub elastic: Option<ElasticSettings>,
     pub probes: Vec<Probe>,
     pub tracers: Vec<Tracer>,
     /// Model time.
@@ -120,6 +125,9 @@ pub struct Model {
     constraints: VelocityConstraints,
     coefficients: ElementCoefficients,
     table: MaterialTable,
+    /// Largest nodal speed of the last solve (the next step's Courant
+    /// estimate when the solve needs the step length first).
+    last_max_speed: f64,
 }
 
 impl Model {
@@ -136,6 +144,7 @@ impl Model {
             time,
             stokes,
             probes,
+            elastic,
         } = spec;
         let mut swarm = Swarm::regular(&mesh, particles.population.target, particles.jitter, particles.seed);
         for p in 0..swarm.len() {
@@ -156,6 +165,18 @@ impl Model {
             });
         }
         swarm.compute_weights(&mesh);
+        let terms = Terms::from_materials(&materials);
+        swarm.enable_history(terms.elastic, terms.bulk_elastic, false);
+        if terms.elastic {
+            for p in 0..swarm.len() {
+                if let Some(r) = regions.iter().rev().find(|r| r.shape.contains(swarm.x[p], swarm.z[p]))
+                    && let Some([txx, txz]) = r.initial_stress
+                {
+                    let h = &mut swarm.history;
+                    (h.tau_xx[p], h.tau_xz[p]) = (txx, txz);
+                }
+            }
+        }
         let constraints = boundary.constraints(&mesh, 0.0);
         let mut solver = StokesSolver::new(&mesh, &constraints).map_err(|e| Error::Run {
             step: 0,
@@ -164,7 +185,6 @@ impl Model {
             message: e.to_string(),
         })?;
         solver.settings = stokes;
-        let terms = Terms::from_materials(&materials);
         let table = MaterialTable::viscous(&materials);
         let tracers = probes
             .iter()
@@ -185,6 +205,7 @@ impl Model {
             particles,
             time_control: time,
             terms,
+            elastic,
             probes,
             tracers,
             time: 0.0,
@@ -194,6 +215,7 @@ impl Model {
             constraints,
             coefficients,
             table,
+            last_max_speed: 0.0,
         })
     }
 
@@ -218,10 +240,12 @@ impl Model {
         self.solver.factor_flops()
     }
 
-    /// Re-reads the material table (after a parameter changed between steps).
+    /// The coefficient table for the next step is rebuilt from `materials`
+    /// every step, so a parameter changed between steps (a slider) acts on
+    /// the next one. Which terms exist is decided once: adding a shear modulus
+    /// to a scene that had none needs a new model.
     pub fn refresh_materials(&mut self) {
-        self.terms = Terms::from_materials(&self.materials);
-        self.table = MaterialTable::viscous(&self.materials);
+        self.table = MaterialTable::for_step(&self.materials, self.elastic.as_ref(), self.table.interval);
     }
 
     fn run_error(&self, phase: Phase, message: String) -> Error {
@@ -298,10 +322,21 @@ impl Model {
         if let Some(cap) = tc.dt_max {
             dt = dt.min(cap);
         }
+        if let Some(e) = &self.elastic {
+            dt = dt.min(e.dt_e);
+        }
+        if let Some(ev) = self.boundary.next_event(self.time) {
+            // Land on the time a wall stops, so no step straddles it.
+            dt = dt.min(ev - self.time);
+        }
         if let Some(end) = tc.end {
+            // Land on the end time without a sliver of a last step: split
+            // what is left into two equal steps when it is under two steps.
             let left = end - self.time;
-            if left > 0.0 && dt > left {
+            if left > 0.0 && dt >= left * (1.0 - 1e-9) {
                 dt = left;
+            } else if left > 0.0 && dt > 0.5 * left {
+                dt = 0.5 * left;
             }
         }
         if !dt.is_finite() || dt <= 0.0 {
@@ -316,10 +351,59 @@ impl Model {
     /// One full step (module docs).
     pub fn step(&mut self) -> Result<StepReport> {
         let t_start = Instant::now();
+        let elastic = self.elastic;
+        // The constitutive interval: dt_e (smoothed first-order scheme, whose
+        // solve does not depend on dt), or dt itself, then chosen before the
+        // solve from the previous step's speed.
+        let dt_before = match &elastic {
+            Some(e) if e.needs_dt_before_solve() => Some(self.choose_dt(self.last_max_speed)?),
+            _ => None,
+        };
+        let h = elastic.map_or(0.0, |e| e.interval(dt_before.unwrap_or(e.dt_e)));
+        self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
+        if self.step_count == 0 && self.swarm.history.has_stress() {
+            // The history rotation uses the spin of the previous solve; the
+            // first step has none, so predict it with one extra solve.
+            self.solve()?;
+            self.store_spin();
+        }
         let (stokes, mut times) = self.solve()?;
-        let (probes, analytic) = crate::probe::evaluate_all(self);
         let max_speed = self.max_speed();
-        let dt = self.choose_dt(max_speed)?;
+        self.last_max_speed = max_speed;
+        let dt = match dt_before {
+            Some(dt) => dt,
+            None => self.choose_dt(max_speed)?,
+        };
+
+        let t_hist = Instant::now();
+        if self.swarm.history.has_stress() || self.swarm.history.has_pressure() {
+            let weights = crate::rheology::SmoothingWeights::new(&self.materials, elastic.as_ref(), dt);
+            update_history(
+                &self.mesh,
+                &mut self.swarm,
+                &self.table,
+                &weights,
+                &self.solution.velocity,
+                &self.solution.pressure,
+            );
+            if let Some(p) = self
+                .swarm
+                .history
+                .tau_xx
+                .iter()
+                .chain(&self.swarm.history.tau_xz)
+                .position(|v| !v.is_finite())
+            {
+                return Err(self.run_error(
+                    Phase::Solve,
+                    format!("the stress of particle {} is not finite", p % self.swarm.len()),
+                ));
+            }
+        }
+        times.history = t_hist.elapsed().as_secs_f64();
+        // A visco-elastic solve gives the stress at the end of the step.
+        let report_time = if elastic.is_some() { self.time + dt } else { self.time };
+        let (probes, analytic) = crate::probe::evaluate_all(self, report_time);
 
         let t_adv = Instant::now();
         self.advect(dt)?;
@@ -337,7 +421,7 @@ impl Model {
 
         let report = StepReport {
             step: self.step_count + 1,
-            time: self.time,
+            time: report_time,
             dt,
             stokes,
             population,
@@ -350,8 +434,29 @@ impl Model {
             max_speed,
         };
         self.time += dt;
+        if let Some(ev) = self.boundary.next_event(self.time - dt)
+            && (self.time - ev).abs() <= 1e-9 * ev.abs()
+        {
+            self.time = ev; // exactly, so the switch takes effect at the next step
+        }
         self.step_count += 1;
         Ok(report)
+    }
+
+    /// Stores the spin of the current solution on the particles.
+    fn store_spin(&mut self) {
+        use rayon::prelude::*;
+        let (mesh, vel) = (&self.mesh, &self.solution.velocity);
+        let s = &mut self.swarm;
+        let (element, xi, eta) = (&s.element, &s.xi, &s.eta);
+        s.history.spin.par_iter_mut().enumerate().for_each(|(p, w)| {
+            let loc = crate::mesh::Location {
+                element: element[p] as usize,
+                xi: xi[p],
+                eta: eta[p],
+            };
+            *w = crate::rheology::strain_rate(mesh.velocity_gradient(vel, loc)).3;
+        });
     }
 
     /// The box after `dt` of wall motion at the current wall velocities.
@@ -448,7 +553,7 @@ struct Clamp {
 
 impl Clamp {
     fn new(b: &Boundary, mesh: &Mesh) -> Self {
-        let closed = |c: SideCondition| !matches!(c, SideCondition::Open | SideCondition::Periodic);
+        let closed = |c: SideCondition| !c.lets_material_through();
         let [x0, x1] = mesh.x_range();
         let [z0, z1] = mesh.z_range();
         Clamp {

@@ -6,6 +6,7 @@
 mod cli;
 mod common;
 mod compression;
+mod elasticity;
 mod rayleigh_taylor;
 mod scene_errors;
 mod stokes_convergence;

@@ -1,0 +1,236 @@
+//! Maxwell visco-elasticity (eqs. 6–16) with stress-history smoothing:
+//! the benchmarks of BENCHMARKS B2 and the paper's §4 visco-elastic case.
+
+use crate::common::{max_relative_error, run};
+
+/// Max relative error of probe 0 over the rows with `t_min ≤ time ≤ t_max`.
+fn window_error(reports: &[vepic::StepReport], t_min: f64, t_max: f64) -> f64 {
+    reports
+        .iter()
+        .filter(|r| r.time >= t_min * (1.0 - 1e-12) && r.time <= t_max)
+        .filter_map(|r| r.analytic[0].map(|a| (r.probes[0] - a).abs() / a.abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Build-up, first-order scheme without smoothing (the 2001 scheme, dt_e = dt
+/// = 0.05 α): the stress follows the discrete recurrence
+/// τ_n = 2ηε̇ (1 − (1 + dt/α)^−n) to round-off (measured 2e-16 relative),
+/// which proves the update, its factor 2 on D̂ and the sign of eq. 16.
+#[test]
+fn buildup_first_order_follows_its_recurrence() {
+    let (_, reports) = run(
+        "stress-buildup.toml",
+        &[
+            "elasticity.scheme=\"first_order\"",
+            "elasticity.smoothing=false",
+            "time.courant=10",
+        ],
+    );
+    let (dt, alpha, tau_ss) = (0.05, 1.0, 0.02);
+    let mut worst: f64 = 0.0;
+    for r in &reports {
+        assert!((r.dt - dt).abs() < 1e-12 * dt, "dt {}", r.dt);
+        let n = (r.time / dt).round() as i32;
+        let recurrence = tau_ss * (1.0 - (1.0 + dt / alpha).powi(-n));
+        worst = worst.max((r.probes[0] - recurrence).abs() / recurrence);
+    }
+    assert!(worst < 1e-12, "recurrence error {worst}");
+    // Against the continuous solution its time error is first order: 2.4 %
+    // after one relaxation time.
+    let e = window_error(&reports, 1.0, 3.0);
+    assert!(e > 0.01 && e < 0.03, "first-order time error {e}");
+}
+
+/// Build-up with the 2003 smoothing (dt = 0.02 < dt_e = 0.05): the
+/// recurrence is τ_n = 2ηε̇ (1 − (1 − dt/(α + dt_e))^n), to round-off.
+#[test]
+fn buildup_with_smoothing_follows_its_recurrence() {
+    let (_, reports) = run(
+        "stress-buildup.toml",
+        &["elasticity.scheme=\"first_order\"", "time.dt_max=0.02"],
+    );
+    let (dt, dt_e, alpha, tau_ss) = (0.02, 0.05, 1.0, 0.02);
+    let mut worst: f64 = 0.0;
+    for r in &reports {
+        let n = (r.time / dt).round() as i32;
+        let recurrence = tau_ss * (1.0 - (1.0 - dt / (alpha + dt_e)).powi(n));
+        worst = worst.max((r.probes[0] - recurrence).abs() / recurrence);
+    }
+    assert!(worst < 1e-12, "recurrence error {worst}");
+}
+
+/// The default (exponential history over dt_e with exact smoothing) at
+/// dt_e/α = 0.05: max relative error after one relaxation time measured at
+/// 2e-15 (bar: 5e-4), with the Courant step (0.044) below dt_e, and with a
+/// step of dt_e/3.
+#[test]
+fn buildup_default_scheme_is_exact() {
+    for extra in [None, Some("time.dt_max=0.016666666666666666")] {
+        let mut o = vec![];
+        o.extend(extra);
+        let (_, reports) = run("stress-buildup.toml", &o);
+        let e = window_error(&reports, 1.0, 3.0);
+        println!("{extra:?}: {e:.3e}");
+        for r in reports
+            .iter()
+            .filter(|r| r.analytic[0].is_some_and(|a| (r.probes[0] - a).abs() > 1e-6))
+            .take(3)
+        {
+            println!(
+                "  t {} dt {} probe {} analytic {:?}",
+                r.time, r.dt, r.probes[0], r.analytic[0]
+            );
+        }
+        assert!(e < 1e-9, "{extra:?}: {e}");
+    }
+}
+
+/// Relaxation (ASPECT's set-up): the first-order scheme without smoothing
+/// converges at first order in dt; measured max relative error to 50 kyr:
+/// 1.25 %, 0.63 %, 0.31 % at dt = 500, 250, 125 yr (ratio 2.0). The
+/// exponential scheme is exact (1e-15).
+#[test]
+fn relaxation_error_is_first_order_in_dt_and_exact_by_default() {
+    let errors: Vec<f64> = [500.0, 250.0, 125.0]
+        .iter()
+        .map(|dt| {
+            let (_, r) = run(
+                "stress-relaxation.toml",
+                &[
+                    "elasticity.scheme=\"first_order\"",
+                    "elasticity.smoothing=false",
+                    &format!("elasticity.dt_e={dt}"),
+                ],
+            );
+            max_relative_error(&r, 0)
+        })
+        .collect();
+    println!("first order: {errors:?}");
+    for k in 1..3 {
+        let ratio = errors[k - 1] / errors[k];
+        assert!((1.8..2.2).contains(&ratio), "{errors:?}");
+    }
+    assert!(errors[0] < 0.015);
+    let (_, r) = run("stress-relaxation.toml", &[]);
+    assert!(max_relative_error(&r, 0) < 1e-12);
+}
+
+/// Simple shear with Jaumann rotation (Underworld2's benchmark), dt_e/α = 0.1
+/// and dt = dt_e/3 as Underworld2 runs it, for μ/η = 1, 0.5 and 2 (a
+/// Deborah-number factor error would be invisible at 1 alone). Measured peak
+/// errors: first order with smoothing 4.6 % at μ = η (Underworld2: 4.6 %,
+/// its bound 5 %); default scheme 0.006 %. Relaxation rate after t = 1 (default
+/// scheme) within 0.1 % of μ/η (bar 2 %); the first-order smoothing relaxes
+/// with α + dt_e instead, 9 % slow at dt_e/α = 0.1.
+#[test]
+fn maxwell_shear_peak_and_relaxation_rate() {
+    for mu in [100.0, 50.0, 200.0] {
+        let alpha = 100.0 / mu;
+        let dt_e = 0.1 * alpha;
+        let common = [
+            format!("materials.layer.shear_modulus={mu}"),
+            format!("elasticity.dt_e={dt_e}"),
+            format!("time.dt_max={}", dt_e / 3.0),
+            "time.end=2.0".to_string(),
+        ];
+        for (scheme, bound) in [("first_order", 0.05), ("exponential", 0.01)] {
+            if scheme == "first_order" && mu != 100.0 {
+                // Underworld2's bound is for μ = η; at μ/η = 0.5 the peak
+                // comes at t = α/2 and the first-order error is 6.0 %.
+                continue;
+            }
+            let mut o: Vec<&str> = common.iter().map(String::as_str).collect();
+            let s = format!("elasticity.scheme=\"{scheme}\"");
+            o.push(&s);
+            let (_, reports) = run("maxwell-shear.toml", &o);
+            let peak = reports
+                .iter()
+                .min_by(|a, b| (a.time - 1.0).abs().total_cmp(&(b.time - 1.0).abs()))
+                .unwrap();
+            let a = peak.analytic[0].unwrap();
+            let err = (peak.probes[0] - a).abs() / a;
+            println!(
+                "μ = {mu}, {scheme}: peak {:.5} against {a:.5} ({:.3} %)",
+                peak.probes[0],
+                100.0 * err
+            );
+            assert!((peak.time - 1.0).abs() < 1e-9);
+            assert!(err < bound, "μ = {mu}, {scheme}: peak error {err}");
+            if scheme == "first_order" {
+                // Its smoothing relaxes with α + dt_e: the rate is 1/1.1 of μ/η.
+                continue;
+            }
+            // Decay rate after the wall stops, from the stress at t = 1.2 and 2.
+            let at = |t: f64| {
+                reports
+                    .iter()
+                    .min_by(|a, b| (a.time - t).abs().total_cmp(&(b.time - t).abs()))
+                    .unwrap()
+            };
+            let (r1, r2) = (at(1.2), at(2.0));
+            let rate = (r1.probes[0] / r2.probes[0]).ln() / (r2.time - r1.time);
+            let exact = mu / 100.0;
+            assert!(
+                (rate - exact).abs() < 0.02 * exact,
+                "μ = {mu}, {scheme}: rate {rate} against {exact}"
+            );
+        }
+    }
+}
+
+/// The paper's §4 visco-elastic compressible case at 64², dt = 1e-3 s
+/// (sample η = 1e6, ξ = 4e6 MPa·s, K = 3e5 MPa). Measured max relative error
+/// of Vx at I over the run: 0.80 % at μ = 1e4 MPa and 1.53 % at μ = 1e5 MPa
+/// (the paper: below 3 %).
+#[test]
+fn viscoelastic_compression_matches_analytic_vx() {
+    for (mu, bound) in [("1e4", 0.012), ("1e5", 0.02)] {
+        let (_, reports) = run("compression-viscoelastic.toml", &[&format!("materials.sample.mu={mu}")]);
+        let e = max_relative_error(&reports, 0);
+        println!("μ = {mu}: vx_I max relative error {e:.4}");
+        assert!(e < bound, "μ = {mu}: {e}");
+    }
+}
+
+/// A pre-stressed elastic box in rigid rotation: over a full turn (142
+/// steps) the stress turns with the material, τ = (cos 2ωt, sin 2ωt), and its
+/// invariant stays constant. Measured: invariant constant to 1e-11 (bar
+/// 1e-3); the components lag the exact angle by the Cayley rotation's phase
+/// error, 8.1e-3 rad after the turn.
+#[test]
+fn stress_rotates_with_the_material() {
+    let (_, reports) = run("rotation.toml", &[]);
+    let mut j2: f64 = 0.0;
+    let mut comp: f64 = 0.0;
+    for r in &reports {
+        j2 = j2.max((r.probes[0] - 1.0).abs());
+        let (c, s) = ((2.0 * r.time).cos(), (2.0 * r.time).sin());
+        comp = comp.max((r.probes[1] - c).abs()).max((r.probes[2] - s).abs());
+    }
+    println!("invariant drift {j2:.2e}, component error {comp:.2e}");
+    assert!(j2 < 1e-3, "invariant drift {j2}");
+    assert!(comp < 1.5e-2, "component error {comp}");
+}
+
+/// The Deborah-number scene: the probe follows its analytic curve
+/// (measured 0.011 %), and changing μ moves the response between the
+/// limits: at De = 0.1 the stress at the end of loading is within 1 % of the
+/// viscous ηV/h; at De = 10 within 6 % of the elastic μVT/h.
+#[test]
+fn deborah_number_moves_the_response_between_limits() {
+    let (_, reports) = run("deborah.toml", &[]);
+    assert!(max_relative_error(&reports, 0) < 1e-3);
+    let at_release = |reports: &[vepic::StepReport]| {
+        reports
+            .iter()
+            .min_by(|a, b| (a.time - 1.0).abs().total_cmp(&(b.time - 1.0).abs()))
+            .unwrap()
+            .probes[0]
+    };
+    let (_, viscous) = run("deborah.toml", &["materials.layer.mu=10"]);
+    let v = at_release(&viscous);
+    assert!((v - 0.1).abs() < 0.01 * 0.1, "De = 0.1: {v}");
+    let (_, elastic) = run("deborah.toml", &["materials.layer.mu=0.1"]);
+    let e = at_release(&elastic);
+    assert!((e - 0.01).abs() < 0.06 * 0.01, "De = 10: {e}");
+}
