@@ -82,6 +82,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn time_resolution(
     scene: &Scene,
     n: usize,
+    per_cell: usize,
     warmup: usize,
     steps: usize,
     rates: (f64, f64),
@@ -89,7 +90,7 @@ pub fn time_resolution(
     let over = [
         format!("mesh.nx={n}"),
         format!("mesh.nz={n}"),
-        "particles.per_cell=16".to_string(),
+        format!("particles.per_cell={per_cell}"),
     ];
     let s = Scene::from_text(&scene.path, &scene.text, &over)?;
     let mut model = Model::new(s.spec)?;
@@ -135,7 +136,13 @@ pub fn time_resolution(
 }
 
 /// `vepic bench`.
-pub fn run_bench(quick: bool, out: &Path, scene_path: Option<&Path>) -> anyhow::Result<()> {
+pub fn run_bench(
+    quick: bool,
+    out: &Path,
+    scene_path: Option<&Path>,
+    resolutions: Option<&[usize]>,
+    per_cell: usize,
+) -> anyhow::Result<()> {
     let scene = match scene_path {
         Some(p) => Scene::load(p, &[])?,
         None => Scene::from_text(Path::new("scenes/compression-viscous.toml"), COMPRESSION, &[])?,
@@ -148,23 +155,23 @@ pub fn run_bench(quick: bool, out: &Path, scene_path: Option<&Path>) -> anyhow::
         rates.0 / 1e9,
         rates.1 / 1e9
     );
-    let resolutions: &[usize] = if quick { &[32, 64, 128] } else { &[32, 64, 128, 256] };
+    let resolutions: &[usize] = resolutions.unwrap_or(if quick { &[32, 64, 128] } else { &[32, 64, 128, 256] });
     let (warmup, steps) = if quick { (2, 5) } else { (3, 15) };
     let mut rows = Vec::new();
     for &n in resolutions {
         eprintln!("timing {n} × {n} …");
-        rows.push(time_resolution(&scene, n, warmup, steps, rates)?);
+        rows.push(time_resolution(&scene, n, per_cell, warmup, steps, rates)?);
     }
     let mut csv = String::from(
-        "resolution,particles,equations,factor_nnz,factor_mflop,particle_pass_ms,assembly_ms,factorisation_ms,solve_ms,advection_ms,population_ms,total_ms,floor_ms,ratio_to_floor,max_rel_error\n",
+        "resolution,particles,equations,factor_nnz,factor_mflop,particle_pass_ms,assembly_ms,factorisation_ms,solve_ms,history_ms,advection_ms,population_ms,total_ms,floor_ms,ratio_to_floor,max_rel_error\n",
     );
     let mut md = format!(
         "Scene: {} — {} particles per cell; median of {steps} steps after {warmup} warm-up steps.\n\
          Machine: {} threads, copy bandwidth {:.2} GB/s, dense Cholesky {:.2} GFLOP/s.\n\n\
-         | elements | particles | equations | nnz(L) | MFLOP | particles ms | assembly ms | factor ms | solve ms | advect ms | population ms | **total ms** | floor ms | × floor | max rel. error |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         | elements | particles | equations | nnz(L) | MFLOP | particles ms | assembly ms | factor ms | solve ms | history ms | advect ms | population ms | **total ms** | floor ms | × floor | max rel. error |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         scene.title,
-        16,
+        per_cell,
         rayon::current_num_threads(),
         rates.0 / 1e9,
         rates.1 / 1e9
@@ -173,7 +180,7 @@ pub fn run_bench(quick: bool, out: &Path, scene_path: Option<&Path>) -> anyhow::
         let t = &r.times;
         let err = r.error.map_or(String::new(), |e| format!("{:.3e}", e));
         csv.push_str(&format!(
-            "{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{}\n",
+            "{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{}\n",
             r.resolution * r.resolution,
             r.particles,
             r.equations,
@@ -183,6 +190,7 @@ pub fn run_bench(quick: bool, out: &Path, scene_path: Option<&Path>) -> anyhow::
             1e3 * t.assembly,
             1e3 * t.factorisation,
             1e3 * t.solve,
+            1e3 * t.history,
             1e3 * t.advection,
             1e3 * t.population,
             1e3 * t.total,
@@ -191,10 +199,11 @@ pub fn run_bench(quick: bool, out: &Path, scene_path: Option<&Path>) -> anyhow::
             err
         ));
         md.push_str(&format!(
-            "| {n}² | {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | **{:.2}** | {:.2} | {:.1} | {} |\n",
+            "| {n}² | {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | **{:.2}** | {:.2} | {:.1} | {} |\n",
             r.particles, r.equations, r.factor_nnz, r.factor_flops / 1e6,
-            1e3 * t.particle_pass, 1e3 * t.assembly, 1e3 * t.factorisation, 1e3 * t.solve, 1e3 * t.advection,
-            1e3 * t.population, 1e3 * t.total, 1e3 * r.floor_s, t.total / r.floor_s, err, n = r.resolution
+            1e3 * t.particle_pass, 1e3 * t.assembly, 1e3 * t.factorisation, 1e3 * t.solve, 1e3 * t.history,
+            1e3 * t.advection, 1e3 * t.population, 1e3 * t.total, 1e3 * r.floor_s, t.total / r.floor_s, err,
+            n = r.resolution
         ));
     }
     if rows.len() >= 2 {

@@ -23,6 +23,7 @@ pub mod output;
 pub mod probe;
 pub mod rheology;
 pub mod scene;
+pub mod stability;
 pub mod stepper;
 pub mod stokes;
 pub mod swarm;

@@ -36,6 +36,15 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Stability map of the stress-history schemes over dt_e/α and Courant numbers.
+    Stability {
+        /// A 3 × 2 subset of the grid.
+        #[arg(long)]
+        quick: bool,
+        /// Directory for stability.csv and stability.md.
+        #[arg(long, default_value = "stability-out")]
+        out: PathBuf,
+    },
     /// Time steps of the compression scene over resolutions, split into phases.
     Bench {
         /// Fewer resolutions and steps (finishes in about a minute).
@@ -47,6 +56,12 @@ enum Command {
         /// Scene to time (default: the shipped compression scene).
         #[arg(long)]
         scene: Option<PathBuf>,
+        /// Resolutions (elements per side), e.g. `--resolutions 16,32,64`.
+        #[arg(long, value_delimiter = ',')]
+        resolutions: Option<Vec<usize>>,
+        /// Particles per cell.
+        #[arg(long, default_value_t = 16)]
+        per_cell: usize,
     },
 }
 
@@ -76,7 +91,14 @@ fn main() -> ExitCode {
         None => run_default(),
         Some(Command::Run(args)) => run(&args),
         Some(Command::Check { scene, set }) => check(&scene, &set),
-        Some(Command::Bench { quick, out, scene }) => vepic::bench::run_bench(quick, &out, scene.as_deref()),
+        Some(Command::Bench {
+            quick,
+            out,
+            scene,
+            resolutions,
+            per_cell,
+        }) => vepic::bench::run_bench(quick, &out, scene.as_deref(), resolutions.as_deref(), per_cell),
+        Some(Command::Stability { quick, out }) => vepic::stability::run_stability(quick, &out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

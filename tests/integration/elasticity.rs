@@ -234,3 +234,23 @@ fn deborah_number_moves_the_response_between_limits() {
     let e = at_release(&elastic);
     assert!((e - 0.01).abs() < 0.06 * 0.01, "De = 10: {e}");
 }
+
+/// The fast subset of `vepic stability` (dt_e/α ∈ {0.01, 1, 100} × Courant
+/// ∈ {0.1, 1}, build-up and visco-elastic compression, all three schemes):
+/// with smoothing on, no cell blows up (the bar). Measured: every
+/// cell of the full 5 × 4 map is stable for all three schemes.
+#[test]
+fn stability_map_has_no_blow_up_with_smoothing() {
+    let cells = vepic::stability::map(true);
+    assert_eq!(cells.len(), 2 * 3 * 3 * 2);
+    for c in &cells {
+        println!(
+            "{} | {} | {} | {} | {} | {:?}",
+            c.case, c.scheme, c.deborah, c.courant, c.status, c.error
+        );
+        if c.scheme.contains("smoothing") {
+            assert_eq!(c.status, "stable", "{c:?}");
+        }
+        assert_ne!(c.status, "error", "{c:?}");
+    }
+}

@@ -3,8 +3,8 @@
 
 use crate::common::run;
 
-/// Measured at 64², 16 particles per cell: peak vrms 3.1563e-3 (+2.1 %) at
-/// t = 217.0 (+3.8 %), sampled at the Courant steps (dt ≈ 1.5 near the
+/// Measured at 64², 16 particles per cell: peak vrms 3.1522e-3 (+2.0 %) at
+/// t = 217.1 (+3.9 %), sampled at the Courant steps (dt ≈ 1.5 near the
 /// peak). For comparison Underworld2 reports 3.1447e-3 at t = 227.5 at 32²
 /// with 30 particles per cell (BENCHMARKS B5).
 #[test]
@@ -25,7 +25,7 @@ fn peak_rms_velocity_matches_van_keken() {
     assert!(dt.abs() < 0.05, "peak time {t_peak} ({dt:+.3})");
     // The light material's area is conserved by the incompressible flow
     // (particle weights sum to the element areas; the light layer's share
-    // moves only through population control). Measured drift −0.14 %.
+    // moves only through population control). Measured drift −0.07 %.
     let light = model.materials.iter().position(|m| m.name == "light").unwrap() as u16;
     let area: f64 = (0..model.swarm.len())
         .filter(|&p| model.swarm.material[p] == light)

@@ -195,3 +195,32 @@ fn overrides_reach_fields_and_are_named() {
     assert_eq!(s.spec.mesh.nx, 12);
     assert_eq!(s.spec.materials[0].viscosity, 3.0);
 }
+
+#[test]
+fn bad_elastic_input_is_refused() {
+    let (_, field, _) = error_of(
+        &GOOD.replace("viscosity = 1.0", "viscosity = 1.0\nshear_modulus = -1.0"),
+        &[],
+    );
+    assert_eq!(field.as_deref(), Some("materials.a.shear_modulus"));
+    let (_, field, msg) = error_of(
+        &GOOD.replace("material = \"a\"", "material = \"a\"\nstress = [1.0, 0.0]"),
+        &[],
+    );
+    assert_eq!(field.as_deref(), Some("geometry.0.stress"));
+    assert!(msg.contains("no shear modulus"), "{msg}");
+    let (_, field, msg) = error_of(&format!("{GOOD}[elasticity]\ndt_e = 0.1\n"), &[]);
+    assert_eq!(field.as_deref(), Some("elasticity"));
+    assert!(msg.contains("viscous scene"), "{msg}");
+    let elastic = GOOD.replace("viscosity = 1.0", "viscosity = 1.0\nmu = 1.0");
+    let (_, field, _) = error_of(&format!("{elastic}[elasticity]\nscheme = \"euler\"\n"), &[]);
+    assert_eq!(field.as_deref(), Some("elasticity.scheme"));
+    // dt_e beyond 0.2 α is allowed, with a warning.
+    let s = Scene::from_text(
+        Path::new("w.toml"),
+        &format!("{elastic}[elasticity]\ndt_e = 0.5\n"),
+        &[],
+    )
+    .unwrap();
+    assert!(s.warnings.iter().any(|w| w.contains("0.2")), "{:?}", s.warnings);
+}
