@@ -157,6 +157,8 @@ pub struct StokesSolver {
     pattern: SymbolicSparseColMat<u32>,
     /// For each element and local (row, col), the position in `values`, or `SKIP`.
     scatter: Vec<[u32; 64]>,
+    /// For each element, the equations of its eight local velocity components (or `SKIP`).
+    element_eqs: Vec<[u32; 8]>,
     symbolic: SymbolicCholesky<u32>,
     values: Vec<f64>,
     l_values: Vec<f64>,
@@ -296,6 +298,7 @@ impl StokesSolver {
             n_equations,
             pattern,
             scatter,
+            element_eqs,
             symbolic,
             values: vec![0.0; nnz],
             l_values,
@@ -416,8 +419,7 @@ impl StokesSolver {
                 }
             }
             let f = &coeffs.force[e];
-            for i in 0..8 {
-                let q = self.element_equation(mesh, e, i);
+            for (i, &q) in self.element_eqs[e].iter().enumerate() {
                 if q == SKIP {
                     continue;
                 }
@@ -458,15 +460,13 @@ impl StokesSolver {
         let mut rhs = vec![0.0; self.n_equations];
         for it in 0..self.settings.max_iterations.max(1) {
             rhs.copy_from_slice(&rhs_base);
-            for e in 0..n_el {
+            for (e, eqs) in self.element_eqs.iter().enumerate() {
                 let (hx, hz) = mesh.element_size(e);
-                let b = divergence_operator(hx, hz);
                 let g = hx * hz * (keep[e] * solution.pressure[e] + kappa[e] * coeffs.bulk_source[e]);
                 if g == 0.0 {
                     continue;
                 }
-                for (i, bi) in b.iter().enumerate() {
-                    let q = self.element_equation(mesh, e, i);
+                for (&q, bi) in eqs.iter().zip(divergence_operator(hx, hz)) {
                     if q != SKIP {
                         rhs[q as usize] += g * bi;
                     }
@@ -479,21 +479,26 @@ impl StokesSolver {
                 llt.solve_in_place_with_conj(Conj::No, rhs_mat, self.par, stack);
             }
             self.scatter_velocity(mesh, constraints, &rhs, &mut solution.velocity);
-            // Pressure update and divergence residual.
-            let mut worst: f64 = 0.0;
-            let mut rate_scale: f64 = 0.0;
-            for e in 0..n_el {
-                let (hx, hz) = mesh.element_size(e);
-                let ue = element_values(mesh, &solution.velocity, e);
-                let div = dot8(&divergence_operator(hx, hz), &ue);
-                let p_new = keep[e] * solution.pressure[e] - kappa[e] * (div - coeffs.bulk_source[e]);
-                solution.pressure[e] = p_new;
-                if keep[e] > 0.0 {
-                    let r = div + coeffs.bulk_compliance[e] * p_new - coeffs.bulk_source[e];
-                    worst = worst.max(r.abs());
-                }
-                rate_scale = rate_scale.max(centre_strain_rate(hx, hz, &ue));
-            }
+            // Pressure update and divergence residual, element by element.
+            let velocity = &solution.velocity;
+            let (worst, rate_scale) = solution
+                .pressure
+                .par_iter_mut()
+                .enumerate()
+                .map(|(e, p)| {
+                    let (hx, hz) = mesh.element_size(e);
+                    let ue = element_values(mesh, velocity, e);
+                    let div = dot8(&divergence_operator(hx, hz), &ue);
+                    let p_new = keep[e] * *p - kappa[e] * (div - coeffs.bulk_source[e]);
+                    *p = p_new;
+                    let r = if keep[e] > 0.0 {
+                        (div + coeffs.bulk_compliance[e] * p_new - coeffs.bulk_source[e]).abs()
+                    } else {
+                        0.0
+                    };
+                    (r, centre_strain_rate(hx, hz, &ue))
+                })
+                .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
             stats.pressure_iterations = it + 1;
             let previous = stats.divergence_residual;
             // The scale is the largest velocity gradient, but no less than a
@@ -524,12 +529,6 @@ impl StokesSolver {
         }
         stats.solve_s = t2.elapsed().as_secs_f64();
         Ok(stats)
-    }
-
-    #[inline]
-    fn element_equation(&self, mesh: &Mesh, e: usize, i: usize) -> u32 {
-        let nodes = mesh.element_nodes(e);
-        self.equation[2 * nodes[i / 2] + i % 2]
     }
 
     /// Writes the solution vector and the prescribed values into the nodal field.
