@@ -17,8 +17,9 @@
 
 use rayon::prelude::*;
 
+use crate::material::YieldLaw;
 use crate::mesh::{LOCAL_NODES, Location, Mesh, shape};
-use crate::rheology::{MaterialTable, SmoothingWeights, rotate_history, strain_rate};
+use crate::rheology::{MaterialTable, SmoothingWeights, rotate_history, strain_rate, yield_scale};
 use crate::stokes::ElementCoefficients;
 use crate::swarm::{History, Swarm};
 
@@ -40,11 +41,16 @@ use crate::swarm::{History, Swarm};
 /// Pressure history (eq. 15): each particle obeys `p = −ξ_eff D_kk + q`,
 /// `q = b p_h`; the element mean is `p_e = −ξ̄ ḋ_e + q̄`, i.e. compliance
 /// `c_e = Σw/Σwξ_eff` and source `s_e = Σwq/Σwξ_eff`.
+///
+/// `yield_scale` holds each particle's `λ = η'/η_eff` (empty: no particle
+/// yields); it scales the particle's viscosity and its history force
+/// ([`crate::rheology::yield_scale`]).
 pub fn gather_coefficients(
     mesh: &Mesh,
     swarm: &Swarm,
     table: &MaterialTable,
     gravity: [f64; 2],
+    yield_scale: &[f64],
     coeffs: &mut ElementCoefficients,
 ) {
     let n_el = mesh.n_elements();
@@ -78,7 +84,8 @@ pub fn gather_coefficients(
                 let mat = swarm.material[p] as usize;
                 let w = swarm.weight[p];
                 let (xi, eta) = (swarm.xi[p], swarm.eta[p]);
-                let we = w * table.viscosity[mat];
+                let lambda = if yield_scale.is_empty() { 1.0 } else { yield_scale[p] };
+                let we = w * lambda * table.viscosity[mat];
                 mm[0] += we;
                 mm[1] += we * xi;
                 mm[2] += we * eta;
@@ -93,7 +100,7 @@ pub fn gather_coefficients(
                         ff[2 * a + 1] += wr * n[a] * gravity[1];
                     }
                 }
-                let a_hist = table.history_factor[mat];
+                let a_hist = lambda * table.history_factor[mat];
                 if stress && a_hist != 0.0 {
                     let (rxx, rxz) = rotate_history(hist.tau_xx[p], hist.tau_xz[p], hist.spin[p], h);
                     let (cxx, cxz) = (w * a_hist * rxx, w * a_hist * rxz);
@@ -123,13 +130,137 @@ pub fn gather_coefficients(
         });
 }
 
+/// What yield needs besides the material table: each material's yield law
+/// and the viscosity floor.
+#[derive(Clone, Debug, Default)]
+pub struct Plasticity {
+    pub laws: Vec<Option<YieldLaw>>,
+    pub viscosity_floor: f64,
+}
+
+/// The trial stress `2 η_eff D̂ + a τ̃` of particle `p` and its `|D̂|`.
+#[inline]
+fn trial_stress(mesh: &Mesh, swarm: &Swarm, table: &MaterialTable, velocity: &[f64], p: usize) -> (f64, f64, f64) {
+    let mat = swarm.material[p] as usize;
+    let loc = Location {
+        element: swarm.element[p] as usize,
+        xi: swarm.xi[p],
+        eta: swarm.eta[p],
+    };
+    let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(velocity, loc));
+    let eta_eff = table.viscosity[mat];
+    let a = table.history_factor[mat];
+    let h = &swarm.history;
+    let (rxx, rxz) = if a != 0.0 {
+        rotate_history(h.tau_xx[p], h.tau_xz[p], h.spin[p], table.interval)
+    } else {
+        (0.0, 0.0)
+    };
+    (
+        2.0 * eta_eff * dxx + a * rxx,
+        2.0 * eta_eff * dxz + a * rxz,
+        dxx.hypot(dxz),
+    )
+}
+
+/// The pressure a particle's yield law sees: its own stored pressure where
+/// it carries one, else its element's.
+#[inline]
+fn particle_pressure(swarm: &Swarm, element_pressure: &[f64], p: usize) -> f64 {
+    if swarm.history.has_pressure() {
+        swarm.history.pressure[p]
+    } else {
+        element_pressure[swarm.element[p] as usize]
+    }
+}
+
+/// Each particle's yield scale `λ` for the velocity field `velocity` (1 for
+/// materials without a yield law).
+pub fn yield_scales(
+    mesh: &Mesh,
+    swarm: &Swarm,
+    table: &MaterialTable,
+    plasticity: &Plasticity,
+    velocity: &[f64],
+    element_pressure: &[f64],
+    out: &mut Vec<f64>,
+) {
+    out.resize(swarm.len(), 1.0);
+    out.par_iter_mut().enumerate().for_each(|(p, l)| {
+        let mat = swarm.material[p] as usize;
+        *l = match &plasticity.laws[mat] {
+            None => 1.0,
+            Some(law) => {
+                let (txx, txz, _) = trial_stress(mesh, swarm, table, velocity, p);
+                let ty = law.yield_stress(
+                    particle_pressure(swarm, element_pressure, p),
+                    swarm.history.plastic_strain[p],
+                );
+                yield_scale(txx, txz, ty, table.viscosity[mat], plasticity.viscosity_floor)
+            }
+        };
+    });
+}
+
 /// After a solve, each particle's stress and pressure at the end of the step
 /// `dt` ([`crate::rheology`], "Smoothing"): with `τ_e = R(h) τ` the history
 /// the solve used and `τ_new = 2 η_eff D̂ + a τ_e` its new stress,
 /// `τ ← R(dt) τ + φ (τ_new − τ_e)`; likewise `p ← p + φ_p (p_new − p)` with
 /// `p_new = −ξ_eff ḋ_e + b p` (the element pressure where incompressible).
 /// Viscous materials take `τ = 2 η D̂`. The spin is stored for the next step.
+///
+/// Yield: from the final velocity each yielding particle's scale `λ` is
+/// recomputed and its stress set to `λ τ_trial`, exactly on the yield
+/// surface (not smoothed: at yield the stress is the yield condition's, not
+/// the history's); its plastic strain grows by `dt (1 − λ) |D̂|` and its
+/// plastic fraction is `1 − λ`.
 pub fn update_history(
+    mesh: &Mesh,
+    swarm: &mut Swarm,
+    table: &MaterialTable,
+    weights: &SmoothingWeights,
+    plasticity: &Plasticity,
+    velocity: &[f64],
+    element_pressure: &[f64],
+) {
+    if swarm.history.has_plastic() {
+        // Before the stress moves: the trial stress needs the old history.
+        let n = swarm.len();
+        let updates: Vec<(f64, f64, f64, f64)> = (0..n)
+            .into_par_iter()
+            .map(|p| {
+                let mat = swarm.material[p] as usize;
+                let Some(law) = &plasticity.laws[mat] else {
+                    return (1.0, 0.0, 0.0, 0.0);
+                };
+                let (txx, txz, d) = trial_stress(mesh, swarm, table, velocity, p);
+                let ty = law.yield_stress(
+                    particle_pressure(swarm, element_pressure, p),
+                    swarm.history.plastic_strain[p],
+                );
+                let l = yield_scale(txx, txz, ty, table.viscosity[mat], plasticity.viscosity_floor);
+                (l, l * txx, l * txz, d)
+            })
+            .collect();
+        update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure);
+        let h = &mut swarm.history;
+        let stress = h.has_stress();
+        for (p, &(l, txx, txz, d)) in updates.iter().enumerate() {
+            h.plastic_fraction[p] = 1.0 - l;
+            if l < 1.0 {
+                h.plastic_strain[p] += weights.dt * (1.0 - l) * d;
+                if stress {
+                    (h.tau_xx[p], h.tau_xz[p]) = (txx, txz);
+                }
+            }
+        }
+        return;
+    }
+    update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure);
+}
+
+/// The visco-elastic part of [`update_history`].
+fn update_viscoelastic(
     mesh: &Mesh,
     swarm: &mut Swarm,
     table: &MaterialTable,

@@ -19,6 +19,52 @@ pub struct Material {
     pub shear_modulus: Option<f64>,
     /// Bulk modulus `K_e` (eq. 7); `None` is no elastic volume change.
     pub bulk_modulus: Option<f64>,
+    /// Brittle failure (§5.2); `None` never yields.
+    pub yield_law: Option<YieldLaw>,
+}
+
+/// A yield law (paper §5.2, eqs. 31–36): von Mises when the friction angle is
+/// zero, Drucker–Prager otherwise, optionally softening with plastic strain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct YieldLaw {
+    /// Cohesion `C`: the yield stress `τ_yield` of von Mises.
+    pub cohesion: f64,
+    /// Friction angle `φ` in radians.
+    pub friction_angle: f64,
+    /// Linear softening of the yield stress with plastic strain.
+    pub softening: Option<Softening>,
+}
+
+/// The yield stress falls linearly from 1 × at plastic strain `start` to
+/// `factor` × at `end`, and stays there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Softening {
+    pub start: f64,
+    pub end: f64,
+    pub factor: f64,
+}
+
+impl YieldLaw {
+    pub fn von_mises(tau_yield: f64) -> Self {
+        YieldLaw {
+            cohesion: tau_yield,
+            friction_angle: 0.0,
+            softening: None,
+        }
+    }
+
+    /// `τ_y = (C cos φ + p sin φ) · s(ε_p)` (the plane-strain Drucker–Prager
+    /// fit to Mohr–Coulomb; von Mises when `φ = 0`), never negative.
+    #[inline]
+    pub fn yield_stress(&self, pressure: f64, plastic_strain: f64) -> f64 {
+        let (s, c) = self.friction_angle.sin_cos();
+        let mut ty = self.cohesion * c + pressure * s;
+        if let Some(soft) = self.softening {
+            let f = ((plastic_strain - soft.start) / (soft.end - soft.start)).clamp(0.0, 1.0);
+            ty *= 1.0 - (1.0 - soft.factor) * f;
+        }
+        ty.max(0.0)
+    }
 }
 
 impl Material {
@@ -31,6 +77,7 @@ impl Material {
             bulk_viscosity: None,
             shear_modulus: None,
             bulk_modulus: None,
+            yield_law: None,
         }
     }
 

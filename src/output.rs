@@ -25,7 +25,7 @@ impl CsvWriter {
         let file = std::fs::File::create(path).map_err(io)?;
         let mut out = std::io::BufWriter::new(file);
         let mut header = String::from(
-            "step,time,dt,wall_s,pressure_iterations,divergence_residual,particles,added,removed,max_speed",
+            "step,time,dt,wall_s,pressure_iterations,divergence_residual,nonlinear_iterations,nonlinear_residual,yielding,particles,added,removed,max_speed",
         );
         for p in &model.probes {
             header.push(',');
@@ -47,13 +47,16 @@ impl CsvWriter {
     /// Appends one step and flushes it to disk.
     pub fn write(&mut self, model: &Model, r: &StepReport) -> Result<()> {
         let mut row = format!(
-            "{},{:.12e},{:.6e},{:.6e},{},{:.3e},{},{},{},{:.6e}",
+            "{},{:.12e},{:.6e},{:.6e},{},{:.3e},{},{:.3e},{},{},{},{},{:.6e}",
             r.step,
             r.time,
             r.dt,
             r.times.total,
             r.stokes.pressure_iterations,
             r.stokes.divergence_residual,
+            r.nonlinear.iterations,
+            r.nonlinear.residual,
+            r.nonlinear.yielding,
             model.swarm.len(),
             r.population.added,
             r.population.removed,

@@ -24,10 +24,14 @@ pub enum Quantity {
     SqrtJ2,
     /// Root-mean-square velocity over the box (`Domain` site only).
     Vrms,
+    /// Accumulated plastic strain (particles).
+    PlasticStrain,
+    /// Plastic fraction `1 − η_vep/η_ve` of the last step (particles).
+    PlasticFraction,
 }
 
 impl Quantity {
-    pub const ALL: [(&'static str, Quantity); 9] = [
+    pub const ALL: [(&'static str, Quantity); 11] = [
         ("vx", Quantity::Vx),
         ("vz", Quantity::Vz),
         ("speed", Quantity::Speed),
@@ -37,6 +41,8 @@ impl Quantity {
         ("tau_xz", Quantity::TauXz),
         ("sqrt_j2", Quantity::SqrtJ2),
         ("vrms", Quantity::Vrms),
+        ("plastic_strain", Quantity::PlasticStrain),
+        ("plastic_fraction", Quantity::PlasticFraction),
     ];
     pub fn parse(s: &str) -> Option<Quantity> {
         Self::ALL.iter().find(|(n, _)| *n == s).map(|&(_, q)| q)
@@ -51,8 +57,10 @@ impl Quantity {
     /// Quantities carried by particles (stress, and pressure when the
     /// particles carry its history), averaged over particles.
     fn is_particle_quantity(self, model: &Model) -> bool {
-        matches!(self, Quantity::TauXx | Quantity::TauXz | Quantity::SqrtJ2)
-            || (self == Quantity::Pressure && model.swarm.history.has_pressure())
+        matches!(
+            self,
+            Quantity::TauXx | Quantity::TauXz | Quantity::SqrtJ2 | Quantity::PlasticStrain | Quantity::PlasticFraction
+        ) || (self == Quantity::Pressure && model.swarm.history.has_pressure())
     }
 }
 
@@ -231,8 +239,12 @@ fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
         return field_value(model, q, loc);
     }
     let h = &model.swarm.history;
-    if q == Quantity::Pressure {
-        return h.pressure[p];
+    match q {
+        Quantity::Pressure => return h.pressure[p],
+        Quantity::PlasticStrain | Quantity::PlasticFraction if !h.has_plastic() => return 0.0,
+        Quantity::PlasticStrain => return h.plastic_strain[p],
+        Quantity::PlasticFraction => return h.plastic_fraction[p],
+        _ => {}
     }
     let (txx, txz) = if h.has_stress() {
         (h.tau_xx[p], h.tau_xz[p])

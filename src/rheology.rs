@@ -141,6 +141,8 @@ pub struct Terms {
     pub elastic: bool,
     /// Some material has a bulk modulus: pressure history on particles.
     pub bulk_elastic: bool,
+    /// Some material can yield: plastic strain on particles, a nonlinear loop.
+    pub plastic: bool,
 }
 
 impl Terms {
@@ -149,6 +151,7 @@ impl Terms {
             compressible: materials.iter().any(Material::is_compressible),
             elastic: materials.iter().any(|m| m.shear_modulus.is_some()),
             bulk_elastic: materials.iter().any(|m| m.bulk_modulus.is_some()),
+            plastic: materials.iter().any(|m| m.yield_law.is_some()),
         }
     }
 
@@ -187,7 +190,14 @@ impl Terms {
         } else {
             v.push("incompressible everywhere (element-wise divergence constraint)".into());
         }
-        v.push("no yield (no nonlinear loop), no temperature (no energy equation)".into());
+        if self.plastic {
+            v.push(
+                "yield (eqs. 31–36) with a Picard loop on the effective viscosity; plastic strain on particles".into(),
+            );
+        } else {
+            v.push("no yield (no nonlinear loop)".into());
+        }
+        v.push("no temperature (no energy equation)".into());
         v
     }
 }
@@ -268,6 +278,28 @@ pub fn rotate_history(txx: f64, txz: f64, w: f64, h: f64) -> (f64, f64) {
     let c = (1.0 - t * t) * d;
     let s = 2.0 * t * d;
     (c * txx + s * txz, c * txz - s * txx)
+}
+
+/// The yield scale `λ = η'/η_eff ∈ (0, 1]` of a particle (eqs. 33–36).
+///
+/// Derivation. With the history, the trial stress is
+/// `τ_trial = 2 η_eff D̂ + a τ̃ = η_eff E`, `E = 2 D̂ + (a/η_eff) τ̃` — the
+/// paper's `D̂_eff` of eq. 36 (for the first-order scheme `a/η_eff = 1/(μh)`).
+/// At yield the stress keeps the direction of `E` and the magnitude
+/// `|τ| = τ_y` with `|τ| = sqrt(½ τ_ij τ_ij)` (for the 2-D deviator
+/// `sqrt(τ_xx² + τ_xz²)`), so `η' = τ_y/|E|` with the *same* normalisation
+/// on `E`; eq. 36's `|D| = (2 D_ij D_ij)^{1/2}` is not it. Then
+/// `τ = η' E = λ τ_trial` lies on the yield surface exactly, and `λ` scales
+/// both the particle's viscosity and its history force. `floor` is the
+/// viscosity floor, `λ ≥ floor/η_eff`.
+#[inline]
+pub fn yield_scale(trial_xx: f64, trial_xz: f64, yield_stress: f64, eta_eff: f64, floor: f64) -> f64 {
+    let t = invariant(trial_xx, trial_xz);
+    if t <= yield_stress {
+        1.0
+    } else {
+        (yield_stress / t).max((floor / eta_eff).min(1.0))
+    }
 }
 
 /// Deviatoric strain-rate components and spin from a velocity gradient

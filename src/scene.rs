@@ -21,7 +21,7 @@ use crate::material::Material;
 use crate::mesh::Mesh;
 use crate::probe::{Probe, Quantity, Site};
 use crate::rheology::{ElasticSettings, HistoryScheme};
-use crate::stepper::{ModelSpec, ParticleSettings, TimeControl};
+use crate::stepper::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
 use crate::stokes::StokesSettings;
 use crate::swarm::Population;
 
@@ -119,6 +119,28 @@ pub struct MaterialFile {
     pub shear_modulus: Option<f64>,
     #[serde(alias = "K")]
     pub bulk_modulus: Option<f64>,
+    #[serde(rename = "yield")]
+    pub yield_law: Option<YieldFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct YieldFile {
+    /// Cohesion C (the von Mises τ_yield).
+    #[serde(alias = "tau_yield")]
+    pub cohesion: f64,
+    /// Friction angle in degrees (0: von Mises).
+    #[serde(default)]
+    pub friction_angle: f64,
+    pub softening: Option<SofteningFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SofteningFile {
+    pub start: f64,
+    pub end: f64,
+    pub factor: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -312,6 +334,14 @@ pub struct SolverFile {
     pub divergence_tolerance: f64,
     #[serde(default = "default_max_it")]
     pub max_pressure_iterations: i64,
+    /// Picard loop (only with yield): tolerance on the relative velocity change and residual.
+    pub nonlinear_tolerance: Option<f64>,
+    pub max_nonlinear_iterations: Option<i64>,
+    /// Stop the run when a step's nonlinear loop does not converge.
+    #[serde(default)]
+    pub strict_convergence: bool,
+    /// Lower bound on effective viscosities at yield (default 1e-3 × the smallest viscosity).
+    pub viscosity_floor: Option<f64>,
 }
 
 fn default_penalty() -> f64 {
@@ -330,6 +360,10 @@ impl Default for SolverFile {
             penalty: default_penalty(),
             divergence_tolerance: default_div_tol(),
             max_pressure_iterations: default_max_it(),
+            nonlinear_tolerance: None,
+            max_nonlinear_iterations: None,
+            strict_convergence: false,
+            viscosity_floor: None,
         }
     }
 }
@@ -556,6 +590,7 @@ const ALIASES: &[(&str, &str)] = &[
     ("rho", "density"),
     ("mu", "shear_modulus"),
     ("K", "bulk_modulus"),
+    ("tau_yield", "cohesion"),
 ];
 
 /// Applies `key.path=value` overrides; values are TOML (`1e5`, `"open"`,
@@ -804,6 +839,45 @@ impl Validator<'_> {
             };
             let shear_modulus = modulus("shear_modulus", m.shear_modulus, "the shear modulus")?;
             let bulk_modulus = modulus("bulk_modulus", m.bulk_modulus, "the bulk modulus")?;
+            let yield_law = match &m.yield_law {
+                None => None,
+                Some(y) => {
+                    let cohesion = self.positive(&format!("{base}.yield.cohesion"), y.cohesion, "the cohesion")?;
+                    if !(0.0..90.0).contains(&y.friction_angle) {
+                        return Err(self.err(
+                            &format!("{base}.yield.friction_angle"),
+                            format!(
+                                "the friction angle must be in [0, 90) degrees, got {}",
+                                y.friction_angle
+                            ),
+                        ));
+                    }
+                    let softening = match &y.softening {
+                        None => None,
+                        Some(sf) => {
+                            let f = format!("{base}.yield.softening");
+                            if !(sf.start >= 0.0 && sf.end > sf.start && sf.end.is_finite()) {
+                                return Err(self.err(&f, "softening needs 0 ≤ start < end (plastic strains)"));
+                            }
+                            if !(sf.factor > 0.0 && sf.factor <= 1.0) {
+                                return Err(
+                                    self.err(&f, format!("the softening factor must be in (0, 1], got {}", sf.factor))
+                                );
+                            }
+                            Some(crate::material::Softening {
+                                start: sf.start,
+                                end: sf.end,
+                                factor: sf.factor,
+                            })
+                        }
+                    };
+                    Some(crate::material::YieldLaw {
+                        cohesion,
+                        friction_angle: y.friction_angle.to_radians(),
+                        softening,
+                    })
+                }
+            };
             materials.push(Material {
                 name: name.clone(),
                 density,
@@ -811,6 +885,7 @@ impl Validator<'_> {
                 bulk_viscosity: bulk,
                 shear_modulus,
                 bulk_modulus,
+                yield_law,
             });
         }
         let elastic = self.elasticity(f.elasticity.as_ref(), &materials)?;
@@ -922,6 +997,33 @@ impl Validator<'_> {
                 return Err(self.err("solver.max_pressure_iterations", "must be at least 1"));
             },
         };
+
+        // Nonlinear loop (used only with yield).
+        let min_visc = materials.iter().map(|m| m.viscosity).fold(f64::INFINITY, f64::min);
+        let tol = match f.solver.nonlinear_tolerance {
+            Some(t) => self.positive("solver.nonlinear_tolerance", t, "the tolerance")?,
+            None => NonlinearSettings::default().velocity_tolerance,
+        };
+        let nonlinear = NonlinearSettings {
+            velocity_tolerance: tol,
+            residual_tolerance: tol,
+            max_iterations: match f.solver.max_nonlinear_iterations {
+                Some(n) if n >= 1 => n as usize,
+                Some(_) => return Err(self.err("solver.max_nonlinear_iterations", "must be at least 1")),
+                None => NonlinearSettings::default().max_iterations,
+            },
+            strict: f.solver.strict_convergence,
+            viscosity_floor: match f.solver.viscosity_floor {
+                Some(v) => self.positive("solver.viscosity_floor", v, "the viscosity floor")?,
+                None => 1e-3 * min_visc,
+            },
+        };
+        if !materials.iter().any(|m| m.yield_law.is_some())
+            && (f.solver.nonlinear_tolerance.is_some() || f.solver.max_nonlinear_iterations.is_some())
+        {
+            self.warnings
+                .push("solver.nonlinear_* is set but no material can yield: the scene runs no nonlinear loop".into());
+        }
 
         // Analytic solution.
         let analytic = match &f.analytic {
@@ -1055,6 +1157,7 @@ impl Validator<'_> {
             stokes,
             probes,
             elastic,
+            nonlinear,
         })
     }
 

@@ -12,7 +12,7 @@
 
 use std::time::Instant;
 
-use crate::assembly::{gather_coefficients, update_history};
+use crate::assembly::{Plasticity, gather_coefficients, update_history, yield_scales};
 use crate::boundary::{Boundary, Side, SideCondition};
 use crate::error::{Error, Phase, Result};
 use crate::geometry::{Region, material_at};
@@ -63,6 +63,50 @@ pub struct ModelSpec {
     pub probes: Vec<Probe>,
     /// Elastic time control, when some material has a shear or bulk modulus.
     pub elastic: Option<ElasticSettings>,
+    /// The Picard loop, used only when some material can yield.
+    pub nonlinear: NonlinearSettings,
+}
+
+/// Settings of the Picard iteration on the effective viscosity (paper §5.2:
+/// "iterated until the velocity solution is unchanged to within the error
+/// tolerance").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NonlinearSettings {
+    /// Bound on the relative velocity change of the last iteration.
+    pub velocity_tolerance: f64,
+    /// Bound on the relative residual of the last iterate.
+    pub residual_tolerance: f64,
+    pub max_iterations: usize,
+    /// Stop the run when a step does not converge (else it is reported and accepted).
+    pub strict: bool,
+    /// Lower bound on any effective viscosity at yield.
+    pub viscosity_floor: f64,
+}
+
+impl Default for NonlinearSettings {
+    fn default() -> Self {
+        NonlinearSettings {
+            velocity_tolerance: 1e-4,
+            residual_tolerance: 1e-4,
+            max_iterations: 50,
+            strict: false,
+            viscosity_floor: 0.0,
+        }
+    }
+}
+
+/// What the nonlinear loop of a step did.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NonlinearStats {
+    /// Solves in the loop (1 without yield).
+    pub iterations: usize,
+    /// Relative velocity change of the last iteration.
+    pub velocity_change: f64,
+    /// Relative residual of the last iterate.
+    pub residual: f64,
+    pub converged: bool,
+    /// Particles at yield after the step.
+    pub yielding: usize,
 }
 
 /// Wall-clock seconds of each phase of one step.
@@ -100,6 +144,7 @@ pub struct StepReport {
     /// Analytic values, where the probe has one.
     pub analytic: Vec<Option<f64>>,
     pub max_speed: f64,
+    pub nonlinear: NonlinearStats,
 }
 
 /// The running model.
@@ -113,6 +158,7 @@ pub struct Model {
     pub time_control: TimeControl,
     pub terms: Terms,
     pub elastic: Option<ElasticSettings>,
+    pub nonlinear: NonlinearSettings,
     pub probes: Vec<Probe>,
     pub tracers: Vec<Tracer>,
     /// Model time.
@@ -128,6 +174,10 @@ pub struct Model {
     /// Largest nodal speed of the last solve (the next step's Courant
     /// estimate when the solve needs the step length first).
     last_max_speed: f64,
+    /// Yield laws and the viscosity floor.
+    plasticity: Plasticity,
+    /// Each particle's yield scale `λ` in the nonlinear loop (empty without yield).
+    yield_scale: Vec<f64>,
 }
 
 impl Model {
@@ -145,6 +195,7 @@ impl Model {
             stokes,
             probes,
             elastic,
+            nonlinear,
         } = spec;
         let mut swarm = Swarm::regular(&mesh, particles.population.target, particles.jitter, particles.seed);
         for p in 0..swarm.len() {
@@ -166,7 +217,7 @@ impl Model {
         }
         swarm.compute_weights(&mesh);
         let terms = Terms::from_materials(&materials);
-        swarm.enable_history(terms.elastic, terms.bulk_elastic, false);
+        swarm.enable_history(terms.elastic, terms.bulk_elastic, terms.plastic);
         if terms.elastic {
             for p in 0..swarm.len() {
                 if let Some(r) = regions.iter().rev().find(|r| r.shape.contains(swarm.x[p], swarm.z[p]))
@@ -186,6 +237,7 @@ impl Model {
         })?;
         solver.settings = stokes;
         let table = MaterialTable::viscous(&materials);
+        let materials_laws = materials.iter().map(|m| m.yield_law.clone()).collect();
         let tracers = probes
             .iter()
             .filter_map(|p| p.site.tracer_start())
@@ -206,6 +258,7 @@ impl Model {
             time_control: time,
             terms,
             elastic,
+            nonlinear,
             probes,
             tracers,
             time: 0.0,
@@ -216,6 +269,11 @@ impl Model {
             coefficients,
             table,
             last_max_speed: 0.0,
+            plasticity: Plasticity {
+                laws: materials_laws,
+                viscosity_floor: nonlinear.viscosity_floor,
+            },
+            yield_scale: Vec::new(),
         })
     }
 
@@ -260,24 +318,108 @@ impl Model {
     /// Solves at the current configuration without moving anything; returns
     /// the solver statistics and the phase times of the solve.
     pub fn solve(&mut self) -> Result<(StokesStats, PhaseTimes)> {
+        self.solve_nonlinear().map(|(s, t, _)| (s, t))
+    }
+
+    /// The solve, inside the Picard loop when some material can yield: each
+    /// iteration takes every particle's yield scale from the last velocity
+    /// (the previous step's for the first), assembles, checks the residual
+    /// of the last iterate in the new system, and solves again until the
+    /// velocity change and the residual are below tolerance.
+    pub fn solve_nonlinear(&mut self) -> Result<(StokesStats, PhaseTimes, NonlinearStats)> {
         let mut times = PhaseTimes::default();
-        let t0 = Instant::now();
-        gather_coefficients(
-            &self.mesh,
-            &self.swarm,
-            &self.table,
-            self.gravity,
-            &mut self.coefficients,
-        );
-        times.particle_pass = t0.elapsed().as_secs_f64();
+        let mut nl = NonlinearStats::default();
+        let plastic = self.terms.plastic;
         self.constraints = self.boundary.constraints(&self.mesh, self.time);
-        let stats = self
-            .solver
-            .solve(&self.mesh, &self.constraints, &self.coefficients, &mut self.solution)
-            .map_err(|e| self.run_error(Phase::Solve, e.to_string()))?;
-        times.assembly = stats.assembly_s;
-        times.factorisation = stats.factorisation_s;
-        times.solve = stats.solve_s;
+        let mut scale = std::mem::take(&mut self.yield_scale);
+        let mut stats = StokesStats::default();
+        let max_it = if plastic {
+            self.nonlinear.max_iterations.max(1)
+        } else {
+            1
+        };
+        let mut previous: Vec<f64> = Vec::new();
+        for it in 0..max_it {
+            let t0 = Instant::now();
+            if plastic {
+                yield_scales(
+                    &self.mesh,
+                    &self.swarm,
+                    &self.table,
+                    &self.plasticity,
+                    &self.solution.velocity,
+                    &self.solution.pressure,
+                    &mut scale,
+                );
+            }
+            gather_coefficients(
+                &self.mesh,
+                &self.swarm,
+                &self.table,
+                self.gravity,
+                &scale,
+                &mut self.coefficients,
+            );
+            times.particle_pass += t0.elapsed().as_secs_f64();
+            if plastic && it > 0 {
+                nl.residual = self
+                    .solver
+                    .residual(&self.mesh, &self.constraints, &self.coefficients, &self.solution);
+                if nl.velocity_change <= self.nonlinear.velocity_tolerance
+                    && nl.residual <= self.nonlinear.residual_tolerance
+                {
+                    nl.converged = true;
+                    break;
+                }
+            }
+            if plastic {
+                previous.clone_from(&self.solution.velocity);
+            }
+            stats = self
+                .solver
+                .solve(&self.mesh, &self.constraints, &self.coefficients, &mut self.solution)
+                .map_err(|e| self.run_error(Phase::Solve, e.to_string()))?;
+            nl.iterations = it + 1;
+            times.assembly += stats.assembly_s;
+            times.factorisation += stats.factorisation_s;
+            times.solve += stats.solve_s;
+            self.check_solution(&stats)?;
+            if plastic {
+                let norm = self.solution.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let diff = self
+                    .solution
+                    .velocity
+                    .iter()
+                    .zip(&previous)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+                    .sqrt();
+                nl.velocity_change = if norm > 0.0 { diff / norm } else { diff };
+            } else {
+                nl.converged = true;
+            }
+        }
+        if plastic {
+            nl.yielding = scale.iter().filter(|&&l| l < 1.0).count();
+        }
+        self.yield_scale = scale;
+        if plastic && !nl.converged {
+            let msg = format!(
+                "the nonlinear iteration did not converge in {} iterations (velocity change {:.3e}, residual {:.3e}; tolerances {:.1e}, {:.1e})",
+                nl.iterations,
+                nl.velocity_change,
+                nl.residual,
+                self.nonlinear.velocity_tolerance,
+                self.nonlinear.residual_tolerance
+            );
+            if self.nonlinear.strict {
+                return Err(self.run_error(Phase::Solve, msg));
+            }
+        }
+        Ok((stats, times, nl))
+    }
+
+    fn check_solution(&self, stats: &StokesStats) -> Result<()> {
         if let Some(k) = self.solution.velocity.iter().position(|v| !v.is_finite()) {
             return Err(self.run_error(
                 Phase::Solve,
@@ -300,7 +442,7 @@ impl Model {
                 ),
             ));
         }
-        Ok((stats, times))
+        Ok(())
     }
 
     /// Largest nodal speed of the current solution.
@@ -367,7 +509,7 @@ impl Model {
             self.solve()?;
             self.store_spin();
         }
-        let (stokes, mut times) = self.solve()?;
+        let (stokes, mut times, nonlinear) = self.solve_nonlinear()?;
         let max_speed = self.max_speed();
         self.last_max_speed = max_speed;
         let dt = match dt_before {
@@ -376,13 +518,15 @@ impl Model {
         };
 
         let t_hist = Instant::now();
-        if self.swarm.history.has_stress() || self.swarm.history.has_pressure() {
+        let h = &self.swarm.history;
+        if h.has_stress() || h.has_pressure() || h.has_plastic() {
             let weights = crate::rheology::SmoothingWeights::new(&self.materials, elastic.as_ref(), dt);
             update_history(
                 &self.mesh,
                 &mut self.swarm,
                 &self.table,
                 &weights,
+                &self.plasticity,
                 &self.solution.velocity,
                 &self.solution.pressure,
             );
@@ -432,6 +576,7 @@ impl Model {
             probes,
             analytic,
             max_speed,
+            nonlinear,
         };
         self.time += dt;
         if let Some(ev) = self.boundary.next_event(self.time - dt)

@@ -137,6 +137,14 @@ pub struct StokesStats {
     pub solve_s: f64,
 }
 
+/// An assembled system: element penalties and keep factors, and the
+/// right-hand side without the pressure term.
+struct Assembled {
+    kappa: Vec<f64>,
+    keep: Vec<f64>,
+    rhs_base: Vec<f64>,
+}
+
 /// The solution: nodal velocity and element pressure.
 #[derive(Clone, Debug)]
 pub struct StokesSolution {
@@ -347,17 +355,11 @@ impl StokesSolver {
     /// Solves for velocity and pressure. `pressure` is the initial guess of the
     /// element pressures (the previous step's, for a warm start) and holds the
     /// result on return, like `velocity`.
-    pub fn solve(
-        &mut self,
-        mesh: &Mesh,
-        constraints: &VelocityConstraints,
-        coeffs: &ElementCoefficients,
-        solution: &mut StokesSolution,
-    ) -> Result<StokesStats, StokesError> {
+    /// Element penalties, the matrix values and the right-hand side without
+    /// the pressure term, for the given coefficients.
+    fn assemble(&mut self, mesh: &Mesh, constraints: &VelocityConstraints, coeffs: &ElementCoefficients) -> Assembled {
         let n_el = mesh.n_elements();
         let gamma = self.settings.penalty;
-        let mut stats = StokesStats::default();
-        let t0 = Instant::now();
 
         // Element penalties κ_e and keep factors k_e.
         let (kappa, keep): (Vec<f64>, Vec<f64>) = (0..n_el)
@@ -433,6 +435,78 @@ impl StokesSolver {
             }
         }
         drop(elements);
+        Assembled { kappa, keep, rhs_base }
+    }
+
+    /// Relative residual `|K u − b| / |b|` of the current solution in the
+    /// system the coefficients give (the nonlinear residual of a Picard
+    /// iterate when the coefficients were computed from it).
+    pub fn residual(
+        &mut self,
+        mesh: &Mesh,
+        constraints: &VelocityConstraints,
+        coeffs: &ElementCoefficients,
+        solution: &StokesSolution,
+    ) -> f64 {
+        let asm = self.assemble(mesh, constraints, coeffs);
+        let rhs = self.pressure_rhs(mesh, coeffs, &asm, &solution.pressure);
+        // The free components of the solution.
+        let mut x = vec![0.0; self.n_equations];
+        for (g, &q) in self.equation.iter().enumerate() {
+            if q != SKIP {
+                x[q as usize] = solution.velocity[g];
+            }
+        }
+        // y = K x with K stored as its lower triangle.
+        let mut y = vec![0.0; self.n_equations];
+        let (col_ptr, row_idx) = (self.pattern.col_ptr(), self.pattern.row_idx());
+        for c in 0..self.n_equations {
+            let range = col_ptr[c] as usize..col_ptr[c + 1] as usize;
+            for (&r, &v) in row_idx[range.clone()].iter().zip(&self.values[range]) {
+                let r = r as usize;
+                y[r] += v * x[c];
+                if r != c {
+                    y[c] += v * x[r];
+                }
+            }
+        }
+        let num: f64 = y.iter().zip(&rhs).map(|(a, b)| (a - b) * (a - b)).sum();
+        let den: f64 = rhs.iter().map(|b| b * b).sum();
+        if den > 0.0 { (num / den).sqrt() } else { num.sqrt() }
+    }
+
+    /// The right-hand side with the pressure term of the AL system for pressures `p`.
+    fn pressure_rhs(&self, mesh: &Mesh, coeffs: &ElementCoefficients, asm: &Assembled, p: &[f64]) -> Vec<f64> {
+        let mut rhs = asm.rhs_base.clone();
+        for (e, eqs) in self.element_eqs.iter().enumerate() {
+            let (hx, hz) = mesh.element_size(e);
+            let g = hx * hz * (asm.keep[e] * p[e] + asm.kappa[e] * coeffs.bulk_source[e]);
+            if g == 0.0 {
+                continue;
+            }
+            for (&q, bi) in eqs.iter().zip(divergence_operator(hx, hz)) {
+                if q != SKIP {
+                    rhs[q as usize] += g * bi;
+                }
+            }
+        }
+        rhs
+    }
+
+    /// Solves for velocity and pressure. `pressure` is the initial guess of the
+    /// element pressures (the previous step's, for a warm start) and holds the
+    /// result on return, like `velocity`.
+    pub fn solve(
+        &mut self,
+        mesh: &Mesh,
+        constraints: &VelocityConstraints,
+        coeffs: &ElementCoefficients,
+        solution: &mut StokesSolution,
+    ) -> Result<StokesStats, StokesError> {
+        let mut stats = StokesStats::default();
+        let t0 = Instant::now();
+        let asm = self.assemble(mesh, constraints, coeffs);
+        let Assembled { kappa, keep, .. } = &asm;
         stats.assembly_s = t0.elapsed().as_secs_f64();
 
         // Numeric factorisation into the buffers of the symbolic analysis.
@@ -457,21 +531,8 @@ impl StokesSolver {
         // Augmented-Lagrangian iterations on the element pressures.
         let t2 = Instant::now();
         let iterated = keep.iter().any(|&k| k > 0.0);
-        let mut rhs = vec![0.0; self.n_equations];
         for it in 0..self.settings.max_iterations.max(1) {
-            rhs.copy_from_slice(&rhs_base);
-            for (e, eqs) in self.element_eqs.iter().enumerate() {
-                let (hx, hz) = mesh.element_size(e);
-                let g = hx * hz * (keep[e] * solution.pressure[e] + kappa[e] * coeffs.bulk_source[e]);
-                if g == 0.0 {
-                    continue;
-                }
-                for (&q, bi) in eqs.iter().zip(divergence_operator(hx, hz)) {
-                    if q != SKIP {
-                        rhs[q as usize] += g * bi;
-                    }
-                }
-            }
+            let mut rhs = self.pressure_rhs(mesh, coeffs, &asm, &solution.pressure);
             {
                 let llt = LltRef::new(&self.symbolic, &self.l_values);
                 let stack = MemStack::new(&mut self.workspace);

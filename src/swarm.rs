@@ -54,26 +54,34 @@ pub struct History {
     pub pressure: Vec<f64>,
     /// Accumulated plastic strain.
     pub plastic_strain: Vec<f64>,
+    /// Plastic fraction `1 − η_vep/η_ve` of the last step (0: not yielding).
+    pub plastic_fraction: Vec<f64>,
 }
 
 impl History {
-    fn columns_mut(&mut self) -> [&mut Vec<f64>; 5] {
+    fn columns_mut(&mut self) -> [&mut Vec<f64>; 6] {
         [
             &mut self.tau_xx,
             &mut self.tau_xz,
             &mut self.spin,
             &mut self.pressure,
             &mut self.plastic_strain,
+            &mut self.plastic_fraction,
         ]
     }
-    fn columns(&self) -> [&Vec<f64>; 5] {
+    fn columns(&self) -> [&Vec<f64>; 6] {
         [
             &self.tau_xx,
             &self.tau_xz,
             &self.spin,
             &self.pressure,
             &self.plastic_strain,
+            &self.plastic_fraction,
         ]
+    }
+    /// Whether the particles carry plastic strain.
+    pub fn has_plastic(&self) -> bool {
+        !self.plastic_strain.is_empty()
     }
     /// Whether the particles carry a stress history.
     pub fn has_stress(&self) -> bool {
@@ -178,6 +186,7 @@ impl Swarm {
         }
         if plastic {
             h.plastic_strain.resize(n, 0.0);
+            h.plastic_fraction.resize(n, 0.0);
         }
     }
 
