@@ -28,10 +28,13 @@ pub enum Quantity {
     PlasticStrain,
     /// Plastic fraction `1 − η_vep/η_ve` of the last step (particles).
     PlasticFraction,
+    /// Position of the site (a tracer's, to follow material).
+    X,
+    Z,
 }
 
 impl Quantity {
-    pub const ALL: [(&'static str, Quantity); 11] = [
+    pub const ALL: [(&'static str, Quantity); 13] = [
         ("vx", Quantity::Vx),
         ("vz", Quantity::Vz),
         ("speed", Quantity::Speed),
@@ -43,6 +46,8 @@ impl Quantity {
         ("vrms", Quantity::Vrms),
         ("plastic_strain", Quantity::PlasticStrain),
         ("plastic_fraction", Quantity::PlasticFraction),
+        ("x", Quantity::X),
+        ("z", Quantity::Z),
     ];
     pub fn parse(s: &str) -> Option<Quantity> {
         Self::ALL.iter().find(|(n, _)| *n == s).map(|&(_, q)| q)
@@ -190,6 +195,11 @@ pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
 }
 
 fn point_value(model: &Model, q: Quantity, x: f64, z: f64) -> f64 {
+    match q {
+        Quantity::X => return x,
+        Quantity::Z => return z,
+        _ => {}
+    }
     let Some(loc) = model.mesh.locate(x, z) else {
         return f64::NAN;
     };
@@ -235,6 +245,11 @@ fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
 
 /// A quantity at particle `p`.
 fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
+    match q {
+        Quantity::X => return model.swarm.x[p],
+        Quantity::Z => return model.swarm.z[p],
+        _ => {}
+    }
     if !q.is_particle_quantity(model) {
         return field_value(model, q, loc);
     }

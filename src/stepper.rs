@@ -361,10 +361,15 @@ impl Model {
                 &mut self.coefficients,
             );
             times.particle_pass += t0.elapsed().as_secs_f64();
+            let t1 = Instant::now();
+            let asm = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
+            times.assembly += t1.elapsed().as_secs_f64();
             if plastic && it > 0 {
+                // The residual of the last iterate in the system its own
+                // yield scales give: the same assembly the next solve uses.
                 nl.residual = self
                     .solver
-                    .residual(&self.mesh, &self.constraints, &self.coefficients, &self.solution);
+                    .residual(&self.mesh, &self.coefficients, &asm, &self.solution);
                 if nl.velocity_change <= self.nonlinear.velocity_tolerance
                     && nl.residual <= self.nonlinear.residual_tolerance
                 {
@@ -377,10 +382,15 @@ impl Model {
             }
             stats = self
                 .solver
-                .solve(&self.mesh, &self.constraints, &self.coefficients, &mut self.solution)
+                .solve_assembled(
+                    &self.mesh,
+                    &self.constraints,
+                    &self.coefficients,
+                    &asm,
+                    &mut self.solution,
+                )
                 .map_err(|e| self.run_error(Phase::Solve, e.to_string()))?;
             nl.iterations = it + 1;
-            times.assembly += stats.assembly_s;
             times.factorisation += stats.factorisation_s;
             times.solve += stats.solve_s;
             self.check_solution(&stats)?;

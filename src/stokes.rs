@@ -137,9 +137,10 @@ pub struct StokesStats {
     pub solve_s: f64,
 }
 
-/// An assembled system: element penalties and keep factors, and the
-/// right-hand side without the pressure term.
-struct Assembled {
+/// An assembled system ([`StokesSolver::assemble`]): element penalties and
+/// keep factors, and the right-hand side without the pressure term; the
+/// matrix values live in the solver until the next assembly.
+pub struct Assembled {
     kappa: Vec<f64>,
     keep: Vec<f64>,
     rhs_base: Vec<f64>,
@@ -357,7 +358,12 @@ impl StokesSolver {
     /// result on return, like `velocity`.
     /// Element penalties, the matrix values and the right-hand side without
     /// the pressure term, for the given coefficients.
-    fn assemble(&mut self, mesh: &Mesh, constraints: &VelocityConstraints, coeffs: &ElementCoefficients) -> Assembled {
+    pub fn assemble(
+        &mut self,
+        mesh: &Mesh,
+        constraints: &VelocityConstraints,
+        coeffs: &ElementCoefficients,
+    ) -> Assembled {
         let n_el = mesh.n_elements();
         let gamma = self.settings.penalty;
 
@@ -442,14 +448,13 @@ impl StokesSolver {
     /// system the coefficients give (the nonlinear residual of a Picard
     /// iterate when the coefficients were computed from it).
     pub fn residual(
-        &mut self,
+        &self,
         mesh: &Mesh,
-        constraints: &VelocityConstraints,
         coeffs: &ElementCoefficients,
+        asm: &Assembled,
         solution: &StokesSolution,
     ) -> f64 {
-        let asm = self.assemble(mesh, constraints, coeffs);
-        let rhs = self.pressure_rhs(mesh, coeffs, &asm, &solution.pressure);
+        let rhs = self.pressure_rhs(mesh, coeffs, asm, &solution.pressure);
         // The free components of the solution.
         let mut x = vec![0.0; self.n_equations];
         for (g, &q) in self.equation.iter().enumerate() {
@@ -503,11 +508,26 @@ impl StokesSolver {
         coeffs: &ElementCoefficients,
         solution: &mut StokesSolution,
     ) -> Result<StokesStats, StokesError> {
-        let mut stats = StokesStats::default();
         let t0 = Instant::now();
         let asm = self.assemble(mesh, constraints, coeffs);
-        let Assembled { kappa, keep, .. } = &asm;
-        stats.assembly_s = t0.elapsed().as_secs_f64();
+        let assembly_s = t0.elapsed().as_secs_f64();
+        let mut stats = self.solve_assembled(mesh, constraints, coeffs, &asm, solution)?;
+        stats.assembly_s = assembly_s;
+        Ok(stats)
+    }
+
+    /// As [`StokesSolver::solve`], for a system just assembled with the same
+    /// coefficients (the matrix values are the solver's current ones).
+    pub fn solve_assembled(
+        &mut self,
+        mesh: &Mesh,
+        constraints: &VelocityConstraints,
+        coeffs: &ElementCoefficients,
+        asm: &Assembled,
+        solution: &mut StokesSolution,
+    ) -> Result<StokesStats, StokesError> {
+        let mut stats = StokesStats::default();
+        let Assembled { kappa, keep, .. } = asm;
 
         // Numeric factorisation into the buffers of the symbolic analysis.
         let t1 = Instant::now();
@@ -532,7 +552,7 @@ impl StokesSolver {
         let t2 = Instant::now();
         let iterated = keep.iter().any(|&k| k > 0.0);
         for it in 0..self.settings.max_iterations.max(1) {
-            let mut rhs = self.pressure_rhs(mesh, coeffs, &asm, &solution.pressure);
+            let mut rhs = self.pressure_rhs(mesh, coeffs, asm, &solution.pressure);
             {
                 let llt = LltRef::new(&self.symbolic, &self.l_values);
                 let stack = MemStack::new(&mut self.workspace);

@@ -97,3 +97,33 @@ fn von_mises_shear_bands_at_45_degrees() {
         assert!((angle - 45.0).abs() < bound, "{n}: {angle}");
     }
 }
+
+/// The paper's §6 subduction initiation at 128 × 64, 16 particles per cell,
+/// to 15 % shortening. Measured: the plate fails at the fault and the right
+/// half is pushed under the left — a tracer in the right plate next to the
+/// fault ends 0.153 (1.5 plate thicknesses) below one in the left plate
+/// (bar 0.08); the plate's plastic strain localises — 90 % of the plate
+/// particles with ε_p above a tenth of the maximum lie in an x-window 0.41
+/// wide (bar 1.0, box 3.4 wide) — and the Picard loop converges every step.
+#[test]
+fn subduction_initiation_fails_and_one_plate_goes_under() {
+    let (model, reports) = run("subduction-initiation.toml", &[]);
+    assert!(reports.iter().all(|r| r.nonlinear.converged));
+    let last = reports.last().unwrap();
+    let k = |name: &str| model.probes.iter().position(|p| p.name == name).unwrap();
+    let (zl, zr) = (last.probes[k("z_left_plate")], last.probes[k("z_right_plate")]);
+    println!("left plate at z = {zl:.3}, right plate at z = {zr:.3}");
+    assert!(zr < zl - 0.08, "left {zl}, right {zr}");
+    let plate = model.materials.iter().position(|m| m.name == "plate").unwrap() as u16;
+    let s = &model.swarm;
+    let eps: Vec<(f64, f64)> = (0..s.len())
+        .filter(|&p| s.material[p] == plate)
+        .map(|p| (s.history.plastic_strain[p], s.x[p]))
+        .collect();
+    let max = eps.iter().map(|e| e.0).fold(0.0, f64::max);
+    let mut xs: Vec<f64> = eps.iter().filter(|e| e.0 > 0.1 * max).map(|e| e.1).collect();
+    xs.sort_by(f64::total_cmp);
+    let width = xs[xs.len() * 95 / 100] - xs[xs.len() * 5 / 100];
+    println!("max plastic strain {max:.3}, band width {width:.3}");
+    assert!(max > 0.1 && width < 1.0, "max {max}, width {width}");
+}
