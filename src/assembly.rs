@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use crate::material::YieldLaw;
 use crate::mesh::{LOCAL_NODES, Location, Mesh, shape};
 use crate::rheology::{MaterialTable, SmoothingWeights, rotate_history, strain_rate, yield_scale};
-use crate::stokes::ElementCoefficients;
+use crate::stokes::{ElementCoefficients, add_viscosity_moments};
 use crate::swarm::{History, Swarm};
 
 /// Fills `coeffs` from the particles.
@@ -85,13 +85,7 @@ pub fn gather_coefficients(
                 let w = swarm.weight[p];
                 let (xi, eta) = (swarm.xi[p], swarm.eta[p]);
                 let lambda = if yield_scale.is_empty() { 1.0 } else { yield_scale[p] };
-                let we = w * lambda * table.viscosity[mat];
-                mm[0] += we;
-                mm[1] += we * xi;
-                mm[2] += we * eta;
-                mm[3] += we * xi * xi;
-                mm[4] += we * eta * eta;
-                mm[5] += we * xi * eta;
+                add_viscosity_moments(&mut mm, w * lambda * table.viscosity[mat], xi, eta);
                 let wr = w * table.density[mat];
                 if wr != 0.0 {
                     let n = shape(xi, eta);

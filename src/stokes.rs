@@ -742,6 +742,18 @@ fn centre_strain_rate(hx: f64, hz: f64, u: &[f64; 8]) -> f64 {
     (dudx * dudx + dudz * dudz + dwdx * dwdx + dwdz * dwdz).sqrt()
 }
 
+/// Adds one particle's weighted viscosity `w η` at local `(ξ, η)` to the
+/// element moments `{1, ξ, η, ξ², η², ξη}` of [`element_stiffness`].
+#[inline]
+pub fn add_viscosity_moments(m: &mut [f64; 6], w_eta: f64, xi: f64, eta: f64) {
+    m[0] += w_eta;
+    m[1] += w_eta * xi;
+    m[2] += w_eta * eta;
+    m[3] += w_eta * xi * xi;
+    m[4] += w_eta * eta * eta;
+    m[5] += w_eta * xi * eta;
+}
+
 /// The viscous element matrix from the particle moments
 /// `M = Σ_p w_p η_p {1, ξ, η, ξ², η², ξη}`.
 ///
@@ -804,12 +816,7 @@ mod tests {
         let mut direct = [0.0; 64];
         for &(xi, et, w, eta) in &pts {
             let we = w * eta;
-            m[0] += we;
-            m[1] += we * xi;
-            m[2] += we * et;
-            m[3] += we * xi * xi;
-            m[4] += we * et * et;
-            m[5] += we * xi * et;
+            add_viscosity_moments(&mut m, we, xi, et);
             // rows of B for (δ, γ): δ = Σ X_a u_a − Z_a w_a, γ = Σ Z_a u_a + X_a w_a
             let mut bd = [0.0; 8];
             let mut bg = [0.0; 8];

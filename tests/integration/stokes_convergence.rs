@@ -10,7 +10,9 @@
 use std::f64::consts::PI;
 
 use vepic::mesh::{Location, Mesh, shape};
-use vepic::stokes::{ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, VelocityConstraints};
+use vepic::stokes::{
+    ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, VelocityConstraints, add_viscosity_moments,
+};
 use vepic::swarm::Swarm;
 
 const P0: f64 = 1e4;
@@ -63,14 +65,7 @@ fn errors(n: usize) -> (f64, f64) {
     for e in 0..mesh.n_elements() {
         for p in swarm.cell_start[e]..swarm.cell_start[e + 1] {
             let (x, z, w, xi, et) = (swarm.x[p], swarm.z[p], swarm.weight[p], swarm.xi[p], swarm.eta[p]);
-            let we = w * viscosity(x, z);
-            let m = &mut c.viscosity_moments[e];
-            m[0] += we;
-            m[1] += we * xi;
-            m[2] += we * et;
-            m[3] += we * xi * xi;
-            m[4] += we * et * et;
-            m[5] += we * xi * et;
+            add_viscosity_moments(&mut c.viscosity_moments[e], w * viscosity(x, z), xi, et);
             let (fx, fz) = force(x, z);
             let nsh = shape(xi, et);
             for (a, na) in nsh.iter().enumerate() {
