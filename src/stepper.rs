@@ -298,12 +298,13 @@ impl Model {
         self.solver.factor_flops()
     }
 
-    /// The coefficient table for the next step is rebuilt from `materials`
-    /// every step, so a parameter changed between steps (a slider) acts on
-    /// the next one. Which terms exist is decided once: adding a shear modulus
+    /// Re-reads the yield laws (and the coefficient table, which is also
+    /// rebuilt from `materials` every step), so a parameter changed between
+    /// steps (a slider) acts on the next one. Which terms exist is decided once: adding a shear modulus
     /// to a scene that had none needs a new model.
     pub fn refresh_materials(&mut self) {
         self.table = MaterialTable::for_step(&self.materials, self.elastic.as_ref(), self.table.interval);
+        self.plasticity.laws = self.materials.iter().map(|m| m.yield_law.clone()).collect();
     }
 
     fn run_error(&self, phase: Phase, message: String) -> Error {

@@ -127,3 +127,19 @@ fn subduction_initiation_fails_and_one_plate_goes_under() {
     println!("max plastic strain {max:.3}, band width {width:.3}");
     assert!(max > 0.1 && width < 1.0, "max {max}, width {width}");
 }
+
+/// A yield stress changed on the running model (what a slider does) acts
+/// from the next step: the VEP build-up drops to the new τ_y.
+#[test]
+fn changed_yield_stress_acts_on_the_next_step() {
+    let scene = load("stress-buildup.toml", &["materials.body.yield={ cohesion = 0.015 }"]);
+    let mut model = Model::new(scene.spec).unwrap();
+    while model.time < 2.0 {
+        model.step().unwrap();
+    }
+    let law = model.materials[0].yield_law.as_mut().unwrap();
+    law.cohesion = 0.01;
+    model.refresh_materials();
+    let r = model.step().unwrap();
+    assert!((r.probes[0] - 0.01).abs() < 1e-12, "{}", r.probes[0]);
+}
