@@ -18,6 +18,11 @@ pub enum SideCondition {
     NoSlip,
     /// Zero traction (material may leave; it is removed once outside).
     Open,
+    /// Left or right only: the normal traction of the initial lithostatic
+    /// pressure of the material column at that side, `t = −p_ref(z) n`; the
+    /// side behaves like the continuation of a hydrostatic far field, so
+    /// material flows through it as it would into an unbounded domain.
+    OpenHydrostatic,
     /// Both components prescribed, the wall moving with its normal component;
     /// after `until` (if given) the velocity is zero.
     Velocity { vx: f64, vz: f64, until: Option<f64> },
@@ -77,7 +82,7 @@ impl SideCondition {
         match *self {
             SideCondition::FreeSlip => (Some(0.0), None),
             SideCondition::NoSlip => (Some(0.0), Some(0.0)),
-            SideCondition::Open | SideCondition::Periodic => (None, None),
+            SideCondition::Open | SideCondition::OpenHydrostatic | SideCondition::Periodic => (None, None),
             SideCondition::Velocity { vx, vz, until } => {
                 let (vx, vz) = if active(&until) { (vx, vz) } else { (0.0, 0.0) };
                 match side.normal_component() {
@@ -97,7 +102,7 @@ impl SideCondition {
     pub fn lets_material_through(&self) -> bool {
         matches!(
             self,
-            SideCondition::Open | SideCondition::Periodic | SideCondition::Flow { .. }
+            SideCondition::Open | SideCondition::OpenHydrostatic | SideCondition::Periodic | SideCondition::Flow { .. }
         )
     }
 

@@ -211,6 +211,7 @@ pub enum SideFile {
     FreeSlip,
     NoSlip,
     Open,
+    OpenHydrostatic,
     Periodic,
     Velocity {
         vx: f64,
@@ -234,6 +235,7 @@ enum SideTable {
     FreeSlip,
     NoSlip,
     Open,
+    OpenHydrostatic,
     Periodic,
     Velocity {
         #[serde(default)]
@@ -269,8 +271,12 @@ impl<'de> Deserialize<'de> for SideFile {
                     "free_slip" => Ok(SideFile::FreeSlip),
                     "no_slip" => Ok(SideFile::NoSlip),
                     "open" => Ok(SideFile::Open),
+                    "open_hydrostatic" => Ok(SideFile::OpenHydrostatic),
                     "periodic" => Ok(SideFile::Periodic),
-                    other => Err(E::unknown_variant(other, &["free_slip", "no_slip", "open", "periodic"])),
+                    other => Err(E::unknown_variant(
+                        other,
+                        &["free_slip", "no_slip", "open", "open_hydrostatic", "periodic"],
+                    )),
                 }
             }
             fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> std::result::Result<SideFile, A::Error> {
@@ -279,6 +285,7 @@ impl<'de> Deserialize<'de> for SideFile {
                     SideTable::FreeSlip => SideFile::FreeSlip,
                     SideTable::NoSlip => SideFile::NoSlip,
                     SideTable::Open => SideFile::Open,
+                    SideTable::OpenHydrostatic => SideFile::OpenHydrostatic,
                     SideTable::Periodic => SideFile::Periodic,
                     SideTable::Velocity { vx, vz, until } => SideFile::Velocity { vx, vz, until },
                     SideTable::MovingWall { vx, vz, until } => SideFile::MovingWall { vx, vz, until },
@@ -1231,6 +1238,15 @@ impl Validator<'_> {
             SideFile::FreeSlip => SideCondition::FreeSlip,
             SideFile::NoSlip => SideCondition::NoSlip,
             SideFile::Open => SideCondition::Open,
+            SideFile::OpenHydrostatic => {
+                if side.normal_component() != 0 {
+                    return Err(self.err(
+                        field,
+                        "open_hydrostatic is for the left and right sides (a vertical column)",
+                    ));
+                }
+                SideCondition::OpenHydrostatic
+            }
             SideFile::Periodic => SideCondition::Periodic,
             SideFile::Velocity { vx, vz, until: u } => SideCondition::Velocity {
                 vx: self.finite(&format!("{field}.vx"), *vx)?,

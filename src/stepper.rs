@@ -178,6 +178,37 @@ pub struct Model {
     plasticity: Plasticity,
     /// Each particle's yield scale `λ` in the nonlinear loop (empty without yield).
     yield_scale: Vec<f64>,
+    /// Lithostatic reference pressure of the open-hydrostatic sides.
+    hydrostatic: Vec<(Side, LithostaticColumn)>,
+}
+
+/// The lithostatic pressure `p(z) = ∫_z^{z_top} ρ |g_z| dz'` of the initial
+/// material column at one side, sampled evenly in z.
+#[derive(Clone, Debug)]
+pub struct LithostaticColumn {
+    z0: f64,
+    dz: f64,
+    p: Vec<f64>,
+}
+
+impl LithostaticColumn {
+    fn new(regions: &[Region], materials: &[Material], x: f64, z: [f64; 2], g: f64, samples: usize) -> Self {
+        let dz = (z[1] - z[0]) / samples as f64;
+        let mut p = vec![0.0; samples + 1];
+        for k in (0..samples).rev() {
+            let zm = z[0] + (k as f64 + 0.5) * dz;
+            let rho = material_at(regions, x, zm).map_or(0.0, |m| materials[m as usize].density);
+            p[k] = p[k + 1] + rho * g * dz;
+        }
+        LithostaticColumn { z0: z[0], dz, p }
+    }
+    /// Pressure at height `z` (linear between samples, clamped to the column).
+    pub fn pressure(&self, z: f64) -> f64 {
+        let t = ((z - self.z0) / self.dz).clamp(0.0, (self.p.len() - 1) as f64);
+        let k = (t as usize).min(self.p.len() - 2);
+        let f = t - k as f64;
+        self.p[k] * (1.0 - f) + self.p[k + 1] * f
+    }
 }
 
 impl Model {
@@ -238,6 +269,18 @@ impl Model {
         solver.settings = stokes;
         let table = MaterialTable::viscous(&materials);
         let materials_laws = materials.iter().map(|m| m.yield_law.clone()).collect();
+        let [bx0, bx1] = mesh.x_range();
+        let eps = 1e-9 * mesh.width();
+        let hydrostatic = [(Side::Left, bx0 + eps), (Side::Right, bx1 - eps)]
+            .into_iter()
+            .filter(|&(s, _)| boundary.side(s) == SideCondition::OpenHydrostatic)
+            .map(|(s, x)| {
+                (
+                    s,
+                    LithostaticColumn::new(&regions, &materials, x, mesh.z_range(), -gravity[1], 64 * mesh.nz),
+                )
+            })
+            .collect();
         let tracers = probes
             .iter()
             .filter_map(|p| p.site.tracer_start())
@@ -274,6 +317,7 @@ impl Model {
                 viscosity_floor: nonlinear.viscosity_floor,
             },
             yield_scale: Vec::new(),
+            hydrostatic,
         })
     }
 
@@ -361,6 +405,7 @@ impl Model {
                 &scale,
                 &mut self.coefficients,
             );
+            self.add_hydrostatic_tractions();
             times.particle_pass += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
             let asm = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
@@ -428,6 +473,28 @@ impl Model {
             }
         }
         Ok((stats, times, nl))
+    }
+
+    /// Adds `∫ N_a t ds` of the lithostatic traction `t = −p_ref n` on each
+    /// open-hydrostatic side to the element force vectors. The traction is
+    /// constant on each boundary edge, at the lithostatic pressure of the
+    /// element's centre height: that is how the P0 pressure represents a
+    /// hydrostatic state inside, so the boundary balances it exactly (the
+    /// exact linear p_ref(z) on the edge drove a slow spurious inflow).
+    fn add_hydrostatic_tractions(&mut self) {
+        for (side, column) in &self.hydrostatic {
+            let (i, normal, lower, upper) = match side {
+                Side::Left => (0, -1.0, 0, 3),
+                _ => (self.mesh.nx - 1, 1.0, 1, 2),
+            };
+            for j in 0..self.mesh.nz {
+                let e = self.mesh.element(i, j);
+                let (z0, z1) = (self.mesh.zs[j], self.mesh.zs[j + 1]);
+                let f = -column.pressure(0.5 * (z0 + z1)) * normal * 0.5 * (z1 - z0);
+                self.coefficients.force[e][2 * lower] += f;
+                self.coefficients.force[e][2 * upper] += f;
+            }
+        }
     }
 
     fn check_solution(&self, stats: &StokesStats) -> Result<()> {

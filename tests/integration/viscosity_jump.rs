@@ -92,3 +92,55 @@ fn jump_inside_an_element_converges() {
         }
     }
 }
+
+/// An `open_hydrostatic` side holds a layered fluid at rest: its traction is
+/// the lithostatic pressure of the initial column, constant on each edge as
+/// the P0 pressure represents it. Measured max speed after a solve 4.5e-16
+/// (the velocity scale ρ g H²/η is 1).
+#[test]
+fn open_hydrostatic_side_holds_a_fluid_at_rest() {
+    let text = r#"
+title = "hydrostatic column"
+units = "nondimensional"
+[mesh]
+x = [0.0, 2.0]
+z = [0.0, 1.0]
+nx = 16
+nz = 12
+[physics]
+gravity = [0.0, -1.0]
+[materials.mantle]
+density = 1.0
+viscosity = 1.0
+[materials.plate]
+density = 1.3
+viscosity = 100.0
+[materials.air]
+density = 0.0
+viscosity = 1e-2
+[[geometry]]
+shape = "everywhere"
+material = "mantle"
+[[geometry]]
+shape = "layer"
+material = "plate"
+z = [0.5, 0.75]
+[[geometry]]
+shape = "layer"
+material = "air"
+z = [0.75, 1.0]
+[boundary]
+left = "free_slip"
+right = "open_hydrostatic"
+bottom = "free_slip"
+top = "free_slip"
+[time]
+dt_max = 0.1
+"#;
+    let scene = Scene::from_text(Path::new("column.toml"), text, &[]).unwrap();
+    let mut model = Model::new(scene.spec).unwrap();
+    model.solve().unwrap();
+    let v = model.max_speed();
+    println!("max speed {v:.3e}");
+    assert!(v < 1e-9, "max speed {v}");
+}
