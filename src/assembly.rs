@@ -168,6 +168,33 @@ fn particle_pressure(swarm: &Swarm, element_pressure: &[f64], p: usize) -> f64 {
     }
 }
 
+/// A yielding-capable particle's scale `λ`, trial stress and `|D̂|` for the
+/// velocity field `velocity`; `None` for materials without a yield law.
+#[inline]
+fn yield_state(
+    mesh: &Mesh,
+    swarm: &Swarm,
+    table: &MaterialTable,
+    plasticity: &Plasticity,
+    velocity: &[f64],
+    element_pressure: &[f64],
+    p: usize,
+) -> Option<(f64, f64, f64, f64)> {
+    let mat = swarm.material[p] as usize;
+    let law = plasticity.laws[mat].as_ref()?;
+    let (txx, txz, d) = trial_stress(mesh, swarm, table, velocity, p);
+    let ty = law.yield_stress(
+        particle_pressure(swarm, element_pressure, p),
+        swarm.history.plastic_strain[p],
+    );
+    Some((
+        yield_scale(txx, txz, ty, table.viscosity[mat], plasticity.viscosity_floor),
+        txx,
+        txz,
+        d,
+    ))
+}
+
 /// Each particle's yield scale `λ` for the velocity field `velocity` (1 for
 /// materials without a yield law).
 pub fn yield_scales(
@@ -181,18 +208,7 @@ pub fn yield_scales(
 ) {
     out.resize(swarm.len(), 1.0);
     out.par_iter_mut().enumerate().for_each(|(p, l)| {
-        let mat = swarm.material[p] as usize;
-        *l = match &plasticity.laws[mat] {
-            None => 1.0,
-            Some(law) => {
-                let (txx, txz, _) = trial_stress(mesh, swarm, table, velocity, p);
-                let ty = law.yield_stress(
-                    particle_pressure(swarm, element_pressure, p),
-                    swarm.history.plastic_strain[p],
-                );
-                yield_scale(txx, txz, ty, table.viscosity[mat], plasticity.viscosity_floor)
-            }
-        };
+        *l = yield_state(mesh, swarm, table, plasticity, velocity, element_pressure, p).map_or(1.0, |y| y.0);
     });
 }
 
@@ -223,17 +239,8 @@ pub fn update_history(
         let updates: Vec<(f64, f64, f64, f64)> = (0..n)
             .into_par_iter()
             .map(|p| {
-                let mat = swarm.material[p] as usize;
-                let Some(law) = &plasticity.laws[mat] else {
-                    return (1.0, 0.0, 0.0, 0.0);
-                };
-                let (txx, txz, d) = trial_stress(mesh, swarm, table, velocity, p);
-                let ty = law.yield_stress(
-                    particle_pressure(swarm, element_pressure, p),
-                    swarm.history.plastic_strain[p],
-                );
-                let l = yield_scale(txx, txz, ty, table.viscosity[mat], plasticity.viscosity_floor);
-                (l, l * txx, l * txz, d)
+                yield_state(mesh, swarm, table, plasticity, velocity, element_pressure, p)
+                    .map_or((1.0, 0.0, 0.0, 0.0), |(l, txx, txz, d)| (l, l * txx, l * txz, d))
             })
             .collect();
         update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure);
