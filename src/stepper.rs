@@ -572,9 +572,9 @@ impl Model {
     pub fn step(&mut self) -> Result<StepReport> {
         let t_start = Instant::now();
         let elastic = self.elastic;
-        // The constitutive interval: dt_e (smoothed first-order scheme, whose
-        // solve does not depend on dt), or dt itself, then chosen before the
-        // solve from the previous step's speed.
+        // The constitutive interval: dt_e with smoothing (then the solve does
+        // not depend on dt), or dt itself, then chosen before the solve from
+        // the previous step's speed.
         let dt_before = match &elastic {
             Some(e) if e.needs_dt_before_solve() => Some(self.choose_dt(self.last_max_speed)?),
             _ => None,

@@ -454,7 +454,8 @@ impl StokesSolver {
         asm: &Assembled,
         solution: &StokesSolution,
     ) -> f64 {
-        let rhs = self.pressure_rhs(mesh, coeffs, asm, &solution.pressure);
+        let mut rhs = Vec::new();
+        self.pressure_rhs(mesh, coeffs, asm, &solution.pressure, &mut rhs);
         // The free components of the solution.
         let mut x = vec![0.0; self.n_equations];
         for (g, &q) in self.equation.iter().enumerate() {
@@ -480,9 +481,10 @@ impl StokesSolver {
         if den > 0.0 { (num / den).sqrt() } else { num.sqrt() }
     }
 
-    /// The right-hand side with the pressure term of the AL system for pressures `p`.
-    fn pressure_rhs(&self, mesh: &Mesh, coeffs: &ElementCoefficients, asm: &Assembled, p: &[f64]) -> Vec<f64> {
-        let mut rhs = asm.rhs_base.clone();
+    /// The right-hand side with the pressure term of the AL system for
+    /// pressures `p`, written into `rhs` (reused across iterations).
+    fn pressure_rhs(&self, mesh: &Mesh, coeffs: &ElementCoefficients, asm: &Assembled, p: &[f64], rhs: &mut Vec<f64>) {
+        rhs.clone_from(&asm.rhs_base);
         for (e, eqs) in self.element_eqs.iter().enumerate() {
             let (hx, hz) = mesh.element_size(e);
             let g = hx * hz * (asm.keep[e] * p[e] + asm.kappa[e] * coeffs.bulk_source[e]);
@@ -495,7 +497,6 @@ impl StokesSolver {
                 }
             }
         }
-        rhs
     }
 
     /// Solves for velocity and pressure. `pressure` is the initial guess of the
@@ -551,8 +552,9 @@ impl StokesSolver {
         // Augmented-Lagrangian iterations on the element pressures.
         let t2 = Instant::now();
         let iterated = keep.iter().any(|&k| k > 0.0);
+        let mut rhs = Vec::with_capacity(self.n_equations);
         for it in 0..self.settings.max_iterations.max(1) {
-            let mut rhs = self.pressure_rhs(mesh, coeffs, asm, &solution.pressure);
+            self.pressure_rhs(mesh, coeffs, asm, &solution.pressure, &mut rhs);
             {
                 let llt = LltRef::new(&self.symbolic, &self.l_values);
                 let stack = MemStack::new(&mut self.workspace);
