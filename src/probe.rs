@@ -105,21 +105,13 @@ pub struct Probe {
 pub struct Tracer {
     pub x: f64,
     pub z: f64,
-    pub x0: f64,
-    pub z0: f64,
     /// False once it has left the box through an open side.
     pub inside: bool,
 }
 
 impl Tracer {
     pub fn new((x, z): (f64, f64)) -> Self {
-        Tracer {
-            x,
-            z,
-            x0: x,
-            z0: z,
-            inside: true,
-        }
+        Tracer { x, z, inside: true }
     }
 }
 

@@ -70,15 +70,6 @@ impl VelocityConstraints {
             fixed: vec![None; 2 * mesh.n_nodes()],
         }
     }
-    /// Whether the same components are fixed in both (values may differ).
-    pub fn same_pattern(&self, other: &Self) -> bool {
-        self.fixed.len() == other.fixed.len()
-            && self
-                .fixed
-                .iter()
-                .zip(&other.fixed)
-                .all(|(a, b)| a.is_some() == b.is_some())
-    }
 }
 
 /// What the particles contribute to each element, gathered before a solve.

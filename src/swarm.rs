@@ -69,16 +69,6 @@ impl History {
             &mut self.plastic_fraction,
         ]
     }
-    fn columns(&self) -> [&Vec<f64>; 6] {
-        [
-            &self.tau_xx,
-            &self.tau_xz,
-            &self.spin,
-            &self.pressure,
-            &self.plastic_strain,
-            &self.plastic_fraction,
-        ]
-    }
     /// Whether the particles carry plastic strain.
     pub fn has_plastic(&self) -> bool {
         !self.plastic_strain.is_empty()
@@ -188,12 +178,6 @@ impl Swarm {
             h.plastic_strain.resize(n, 0.0);
             h.plastic_fraction.resize(n, 0.0);
         }
-    }
-
-    /// Bytes carried per particle (for the cost model).
-    pub fn bytes_per_particle(&self) -> usize {
-        let hist = self.history.columns().iter().filter(|c| !c.is_empty()).count();
-        8 * 2 + 2 + 8 + 4 + 8 * 2 + 8 * hist
     }
 
     /// Recomputes element and local coordinates of every particle, removes
