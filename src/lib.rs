@@ -15,6 +15,7 @@
 pub mod analytic;
 pub mod assembly;
 pub mod boundary;
+pub mod colour;
 pub mod error;
 pub mod geometry;
 pub mod material;

@@ -235,6 +235,18 @@ fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
     }
 }
 
+/// A quantity at particle `p` of the model's swarm (for colouring and
+/// recording every particle; probes average it over a site).
+pub fn particle_quantity(model: &Model, q: Quantity, p: usize) -> f64 {
+    let s = &model.swarm;
+    let loc = Location {
+        element: s.element[p] as usize,
+        xi: s.xi[p],
+        eta: s.eta[p],
+    };
+    particle_value(model, q, p, loc)
+}
+
 /// A quantity at particle `p`.
 fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
     match q {
