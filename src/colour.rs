@@ -388,7 +388,7 @@ mod tests {
         assert_eq!(r.normalise(3.0), 0.5);
         assert_eq!(r.normalise(10.0), 1.0);
         let l = Range::auto(&[1e-3, 0.0, 1e1], true);
-        assert_eq!((l.min, l.max), (1e-3 as f32 as f64, 1e1 as f32 as f64));
+        assert_eq!((l.min, l.max), (f64::from(1e-3_f32), f64::from(1e1_f32)));
         assert!((l.normalise(1e-1) - 0.5).abs() < 1e-6);
         assert_eq!(l.normalise(-1.0), 0.0);
         let c = Range::auto(&[5.0, 5.0], false);
