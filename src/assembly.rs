@@ -58,6 +58,7 @@ pub fn gather_coefficients(
     coeffs.force.resize(n_el, [0.0; 8]);
     coeffs.bulk_compliance.resize(n_el, 0.0);
     coeffs.bulk_source.resize(n_el, 0.0);
+    coeffs.density.resize(n_el, 0.0);
     let hist = &swarm.history;
     let stress = hist.has_stress();
     let pressure = hist.has_pressure();
@@ -67,19 +68,23 @@ pub fn gather_coefficients(
         force,
         bulk_compliance,
         bulk_source,
+        density,
+        ..
     } = coeffs;
     viscosity_moments
         .par_iter_mut()
         .zip(force.par_iter_mut())
         .zip(bulk_compliance.par_iter_mut().zip(bulk_source.par_iter_mut()))
+        .zip(density.par_iter_mut())
         .enumerate()
-        .for_each(|(e, ((m, f), (c, s)))| {
+        .for_each(|(e, (((m, f), (c, s)), rho))| {
             let (hx, hz) = mesh.element_size(e);
             let mut mm = [0.0; 6];
             let mut ff = [0.0; 8];
             let mut wsum = 0.0;
             let mut xisum = 0.0;
             let mut qsum = 0.0;
+            let mut rsum = 0.0;
             for p in swarm.cell_start[e]..swarm.cell_start[e + 1] {
                 let mat = swarm.material[p] as usize;
                 let w = swarm.weight[p];
@@ -87,6 +92,7 @@ pub fn gather_coefficients(
                 let lambda = if yield_scale.is_empty() { 1.0 } else { yield_scale[p] };
                 add_viscosity_moments(&mut mm, w * lambda * table.viscosity[mat], xi, eta);
                 let wr = w * table.density[mat];
+                rsum += wr;
                 if wr != 0.0 {
                     let n = shape(xi, eta);
                     for a in 0..4 {
@@ -113,6 +119,7 @@ pub fn gather_coefficients(
             }
             *m = mm;
             *f = ff;
+            *rho = if wsum > 0.0 { rsum / wsum } else { 0.0 };
             // Compliance 1/ξ_e; 0 (incompressible) when any particle is.
             if wsum > 0.0 && xisum.is_finite() && xisum > 0.0 {
                 *c = wsum / xisum;

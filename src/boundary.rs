@@ -18,17 +18,37 @@ pub enum SideCondition {
     NoSlip,
     /// Zero traction (material may leave; it is removed once outside).
     Open,
-    /// Left or right only: the normal traction of the initial lithostatic
-    /// pressure of the material column at that side, `t = −p_ref(z) n`; the
-    /// side behaves like the continuation of a hydrostatic far field, so
-    /// material flows through it as it would into an unbounded domain.
-    OpenHydrostatic,
+    /// The normal traction of the initial lithostatic pressure of a material
+    /// column, `t = −p_ref(z) n`. On the left and right sides, the column at
+    /// that side: the side behaves like the continuation of a hydrostatic far
+    /// field, so material flows through it as it would into an unbounded
+    /// domain. On the bottom, the weight of the column at `column_x` (default:
+    /// mid-width): the bottom behaves like a deep inviscid substratum in
+    /// isostatic balance with that column, so a load sinks until buoyancy
+    /// (and the plate's strength) carries it, and the far field keeps its
+    /// level instead of rising to conserve the volume of a closed box.
+    OpenHydrostatic { column_x: Option<f64> },
     /// Both components prescribed, the wall moving with its normal component;
     /// after `until` (if given) the velocity is zero.
     Velocity { vx: f64, vz: f64, until: Option<f64> },
     /// Prescribed normal velocity (the wall moves with it), zero shear traction;
     /// after `until` (if given) the wall stops.
     MovingWall { normal_velocity: f64, until: Option<f64> },
+    /// Top only: a free surface in the small-displacement approximation
+    /// (Zhong, Gurnis & Moresi 1996; the normal-stress free surface of
+    /// CitcomS). The mesh stays put; the surface's displacement `h` above
+    /// the top line is integrated from the normal velocity of each top node,
+    /// `ḣ = v_z`, and the weight of that topography acts on the top as the
+    /// normal traction `t_z = −ρ_s g h` (`ρ_s`: density of the top elements),
+    /// anticipated to the end of the step (`h + Δt v_z`, backward Euler), which
+    /// makes it unconditionally stable and gives the uniform vertical motion
+    /// its isostatic restoring force. Material crossing the top is removed or
+    /// refilled as at an open side. For deflections much smaller than an
+    /// element: a PIC density interface moves in steps of a particle spacing
+    /// (the body force of an element changes only when particles cross its
+    /// edges), so deflections of a fraction of the spacing, such as a plate's
+    /// forebulge, cannot be resolved by a sticky-air layer, but are by `h`.
+    FreeSurface,
     /// Left and right are the same line.
     Periodic,
     /// A homogeneous flow `v = G (x − c)` prescribed on the side (both
@@ -82,7 +102,10 @@ impl SideCondition {
         match *self {
             SideCondition::FreeSlip => (Some(0.0), None),
             SideCondition::NoSlip => (Some(0.0), Some(0.0)),
-            SideCondition::Open | SideCondition::OpenHydrostatic | SideCondition::Periodic => (None, None),
+            SideCondition::Open
+            | SideCondition::OpenHydrostatic { .. }
+            | SideCondition::FreeSurface
+            | SideCondition::Periodic => (None, None),
             SideCondition::Velocity { vx, vz, until } => {
                 let (vx, vz) = if active(&until) { (vx, vz) } else { (0.0, 0.0) };
                 match side.normal_component() {
@@ -102,7 +125,11 @@ impl SideCondition {
     pub fn lets_material_through(&self) -> bool {
         matches!(
             self,
-            SideCondition::Open | SideCondition::OpenHydrostatic | SideCondition::Periodic | SideCondition::Flow { .. }
+            SideCondition::Open
+                | SideCondition::OpenHydrostatic { .. }
+                | SideCondition::FreeSurface
+                | SideCondition::Periodic
+                | SideCondition::Flow { .. }
         )
     }
 
@@ -208,6 +235,8 @@ impl Boundary {
                 if nc == 0 { fix_z = true } else { fix_x = true }
             }
         }
+        // The free surface's weight restores a uniform vertical motion.
+        fix_z |= self.top == SideCondition::FreeSurface;
         if !fix_x {
             Some("no side fixes the x velocity, so a uniform horizontal translation is undetermined")
         } else if !fix_z {

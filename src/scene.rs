@@ -211,7 +211,10 @@ pub enum SideFile {
     FreeSlip,
     NoSlip,
     Open,
-    OpenHydrostatic,
+    OpenHydrostatic {
+        column_x: Option<f64>,
+    },
+    FreeSurface,
     Periodic,
     Velocity {
         vx: f64,
@@ -235,7 +238,10 @@ enum SideTable {
     FreeSlip,
     NoSlip,
     Open,
-    OpenHydrostatic,
+    OpenHydrostatic {
+        column_x: Option<f64>,
+    },
+    FreeSurface,
     Periodic,
     Velocity {
         #[serde(default)]
@@ -271,11 +277,12 @@ impl<'de> Deserialize<'de> for SideFile {
                     "free_slip" => Ok(SideFile::FreeSlip),
                     "no_slip" => Ok(SideFile::NoSlip),
                     "open" => Ok(SideFile::Open),
-                    "open_hydrostatic" => Ok(SideFile::OpenHydrostatic),
+                    "open_hydrostatic" => Ok(SideFile::OpenHydrostatic { column_x: None }),
+                    "free_surface" => Ok(SideFile::FreeSurface),
                     "periodic" => Ok(SideFile::Periodic),
                     other => Err(E::unknown_variant(
                         other,
-                        &["free_slip", "no_slip", "open", "open_hydrostatic", "periodic"],
+                        &["free_slip", "no_slip", "open", "open_hydrostatic", "free_surface", "periodic"],
                     )),
                 }
             }
@@ -285,7 +292,8 @@ impl<'de> Deserialize<'de> for SideFile {
                     SideTable::FreeSlip => SideFile::FreeSlip,
                     SideTable::NoSlip => SideFile::NoSlip,
                     SideTable::Open => SideFile::Open,
-                    SideTable::OpenHydrostatic => SideFile::OpenHydrostatic,
+                    SideTable::OpenHydrostatic { column_x } => SideFile::OpenHydrostatic { column_x },
+                    SideTable::FreeSurface => SideFile::FreeSurface,
                     SideTable::Periodic => SideFile::Periodic,
                     SideTable::Velocity { vx, vz, until } => SideFile::Velocity { vx, vz, until },
                     SideTable::MovingWall { vx, vz, until } => SideFile::MovingWall { vx, vz, until },
@@ -304,6 +312,8 @@ pub struct TimeFile {
     pub dt_max: Option<f64>,
     #[serde(default = "default_courant")]
     pub courant: f64,
+    /// Free-surface stabilisation θ (Kaus, Mühlhaus & May 2010); 0 or absent: off.
+    pub stabilization: Option<f64>,
 }
 
 fn default_courant() -> f64 {
@@ -316,6 +326,7 @@ impl Default for TimeFile {
             end: None,
             dt_max: None,
             courant: 0.5,
+            stabilization: None,
         }
     }
 }
@@ -907,7 +918,7 @@ impl Validator<'_> {
         let mut conds = [SideCondition::FreeSlip; 4];
         for (k, (side, s)) in sides.iter().enumerate() {
             let field = format!("boundary.{}", side.name());
-            conds[k] = self.side(&field, *side, s)?;
+            conds[k] = self.side(&field, *side, s, f.mesh.x)?;
         }
         let boundary = Boundary {
             left: conds[0],
@@ -972,6 +983,11 @@ impl Validator<'_> {
 
         // Time control.
         let courant = self.positive("time.courant", f.time.courant, "the Courant number")?;
+        let stabilization = match f.time.stabilization {
+            None => 0.0,
+            Some(t) if t.is_finite() && (0.0..=1.0).contains(&t) => t,
+            Some(t) => return Err(self.err("time.stabilization", format!("θ must lie in [0, 1], got {t}"))),
+        };
         if courant > 1.0 {
             self.warnings.push(format!(
                 "time.courant = {courant} exceeds 1: particles may cross more than one element per step"
@@ -1160,7 +1176,12 @@ impl Validator<'_> {
                 jitter: p.jitter,
                 seed: p.seed,
             },
-            time: TimeControl { courant, dt_max, end },
+            time: TimeControl {
+                courant,
+                dt_max,
+                end,
+                stabilization,
+            },
             stokes,
             probes,
             elastic,
@@ -1225,7 +1246,7 @@ impl Validator<'_> {
         }))
     }
 
-    fn side(&self, field: &str, side: Side, s: &SideFile) -> Result<SideCondition> {
+    fn side(&self, field: &str, side: Side, s: &SideFile, x_range: [f64; 2]) -> Result<SideCondition> {
         let until = |u: Option<f64>| -> Result<Option<f64>> {
             match u {
                 Some(v) if !(v.is_finite() && v >= 0.0) => {
@@ -1238,14 +1259,35 @@ impl Validator<'_> {
             SideFile::FreeSlip => SideCondition::FreeSlip,
             SideFile::NoSlip => SideCondition::NoSlip,
             SideFile::Open => SideCondition::Open,
-            SideFile::OpenHydrostatic => {
-                if side.normal_component() != 0 {
+            SideFile::OpenHydrostatic { column_x } => {
+                if side == Side::Top {
                     return Err(self.err(
                         field,
-                        "open_hydrostatic is for the left and right sides (a vertical column)",
+                        "open_hydrostatic is for the left, right and bottom sides (a top carries no column; use \"open\")",
                     ));
                 }
-                SideCondition::OpenHydrostatic
+                if column_x.is_some() && side != Side::Bottom {
+                    return Err(self.err(
+                        &format!("{field}.column_x"),
+                        "only the bottom takes column_x (a side's column is the one at that side)",
+                    ));
+                }
+                if let Some(x) = column_x {
+                    let [x0, x1] = x_range;
+                    if !(x.is_finite() && *x >= x0 && *x <= x1) {
+                        return Err(self.err(
+                            &format!("{field}.column_x"),
+                            format!("must lie in the box, {x0} ≤ x ≤ {x1}, got {x}"),
+                        ));
+                    }
+                }
+                SideCondition::OpenHydrostatic { column_x: *column_x }
+            }
+            SideFile::FreeSurface => {
+                if side != Side::Top {
+                    return Err(self.err(field, "free_surface is for the top side"));
+                }
+                SideCondition::FreeSurface
             }
             SideFile::Periodic => SideCondition::Periodic,
             SideFile::Velocity { vx, vz, until: u } => SideCondition::Velocity {

@@ -38,6 +38,9 @@ pub struct TimeControl {
     pub dt_max: Option<f64>,
     /// End of the run in model time.
     pub end: Option<f64>,
+    /// Free-surface stabilisation θ ∈ [0, 1] (0: off); see
+    /// [`crate::stokes::ElementCoefficients::surface_stiffness`].
+    pub stabilization: f64,
 }
 
 /// Particle layout and population limits.
@@ -180,6 +183,11 @@ pub struct Model {
     yield_scale: Vec<f64>,
     /// Lithostatic reference pressure of the open-hydrostatic sides.
     hydrostatic: Vec<(Side, LithostaticColumn)>,
+    /// The step length the free-surface stabilisation anticipates (0: none).
+    stabilization_dt: f64,
+    /// Displacement `h` of the free surface above the top line at each top
+    /// node (empty without a free-surface top).
+    pub topography: Vec<f64>,
 }
 
 /// The lithostatic pressure `p(z) = ∫_z^{z_top} ρ |g_z| dz'` of the initial
@@ -271,9 +279,16 @@ impl Model {
         let materials_laws = materials.iter().map(|m| m.yield_law.clone()).collect();
         let [bx0, bx1] = mesh.x_range();
         let eps = 1e-9 * mesh.width();
-        let hydrostatic = [(Side::Left, bx0 + eps), (Side::Right, bx1 - eps)]
+        let hydrostatic = [Side::Left, Side::Right, Side::Bottom]
             .into_iter()
-            .filter(|&(s, _)| boundary.side(s) == SideCondition::OpenHydrostatic)
+            .filter_map(|s| match (s, boundary.side(s)) {
+                (Side::Left, SideCondition::OpenHydrostatic { .. }) => Some((s, bx0 + eps)),
+                (Side::Right, SideCondition::OpenHydrostatic { .. }) => Some((s, bx1 - eps)),
+                (Side::Bottom, SideCondition::OpenHydrostatic { column_x }) => {
+                    Some((s, column_x.unwrap_or(0.5 * (bx0 + bx1)).clamp(bx0 + eps, bx1 - eps)))
+                }
+                _ => None,
+            })
             .map(|(s, x)| {
                 (
                     s,
@@ -291,6 +306,11 @@ impl Model {
             pressure: vec![0.0; mesh.n_elements()],
         };
         let coefficients = ElementCoefficients::zeros(mesh.n_elements());
+        let topography = if boundary.top == SideCondition::FreeSurface {
+            vec![0.0; mesh.nx + 1]
+        } else {
+            Vec::new()
+        };
         Ok(Model {
             mesh,
             swarm,
@@ -318,6 +338,8 @@ impl Model {
             },
             yield_scale: Vec::new(),
             hydrostatic,
+            stabilization_dt: 0.0,
+            topography,
         })
     }
 
@@ -406,6 +428,7 @@ impl Model {
                 &mut self.coefficients,
             );
             self.add_hydrostatic_tractions();
+            self.add_surface_stiffness();
             times.particle_pass += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
             let asm = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
@@ -481,8 +504,28 @@ impl Model {
     /// element's centre height: that is how the P0 pressure represents a
     /// hydrostatic state inside, so the boundary balances it exactly (the
     /// exact linear p_ref(z) on the edge drove a slow spurious inflow).
+    ///
+    /// On the bottom the traction is `+p_ref(z_bottom)` upwards, uniform
+    /// along the edge: the exact weight of the reference column. That is what
+    /// balances the P0 hydrostatic state there: the bottom node of a column of
+    /// elements at rest carries `p₁ Δx/2` from the bottom element's pressure
+    /// (its centre value) and `−ρ g Δx Δz/4` of body force, so the traction
+    /// must supply `(p₁ + ρ g Δz/2) Δx/2`, the pressure at the bottom edge.
     fn add_hydrostatic_tractions(&mut self) {
         for (side, column) in &self.hydrostatic {
+            if *side == Side::Bottom {
+                let p = column.pressure(self.mesh.z_range()[0]);
+                for i in 0..self.mesh.nx {
+                    let e = self.mesh.element(i, 0);
+                    let (x0, x1) = (self.mesh.xs[i], self.mesh.xs[i + 1]);
+                    let f = p * 0.5 * (x1 - x0);
+                    // Local nodes 0 and 1 are the element's bottom edge; the
+                    // outward normal is −z, so t = −p n = +p ẑ.
+                    self.coefficients.force[e][1] += f;
+                    self.coefficients.force[e][3] += f;
+                }
+                continue;
+            }
             let (i, normal, lower, upper) = match side {
                 Side::Left => (0, -1.0, 0, 3),
                 _ => (self.mesh.nx - 1, 1.0, 1, 2),
@@ -494,6 +537,79 @@ impl Model {
                 self.coefficients.force[e][2 * lower] += f;
                 self.coefficients.force[e][2 * upper] += f;
             }
+        }
+    }
+
+    /// Free-surface stabilisation (Kaus, Mühlhaus & May 2010, FSSA).
+    ///
+    /// Buoyancy is explicit in time: the solve sees the density field at the
+    /// start of the step, so a density interface that moves by `v Δt` in a step
+    /// longer than its isostatic relaxation time overshoots, and the next step
+    /// overshoots back (the "drunken sailor"). The remedy anticipates the body
+    /// force at the end of the step, `ρ(x − θ Δt v) g ≈ ρ g − θ Δt (v·∇ρ) g`.
+    /// With `g = −g ẑ` and the density's vertical jump `Δρ = ρ_below − ρ_above`
+    /// on a horizontal face, `∂ρ/∂z = −Δρ δ(z − z_f)`, the correction to the
+    /// vertical force is `−θ Δt g Δρ v_z` on the face: moved to the left side,
+    /// the symmetric face mass matrix `θ Δt g Δρ ∫ N_a N_b dx` on the `v_z` of
+    /// the face's two nodes (`Δx/6 · [2 1; 1 2]`).
+    ///
+    /// The density is each element's particle mean, so an interface inside an
+    /// element is represented by the jumps on the faces around it (their sum
+    /// over a column is the total jump). Only stable jumps (`Δρ > 0`, dense
+    /// below) are corrected: an unstable one is a physical instability, and a
+    /// negative term could make the matrix indefinite. The horizontal part
+    /// `v_x ∂ρ/∂x`, which would make the matrix unsymmetric, is left out, as
+    /// its contribution is small for near-horizontal interfaces.
+    ///
+    /// A free-surface top (see [`SideCondition::FreeSurface`]) adds, on each
+    /// top edge, the weight of its topography, `t_z = −ρ_s g h` integrated
+    /// against the edge's shape functions, `−ρ_s g Δx/6 (2 h_a + h_b)`, and
+    /// the same face term with `θ = 1` and `Δρ = ρ_s` (the surface against
+    /// nothing above it).
+    fn add_surface_stiffness(&mut self) {
+        let c = &mut self.coefficients;
+        c.surface_stiffness.clear();
+        if self.stabilization_dt <= 0.0 || self.gravity[1] >= 0.0 {
+            return;
+        }
+        let g = -self.gravity[1];
+        let s = self.time_control.stabilization * self.stabilization_dt * g;
+        let (nx, nz) = (self.mesh.nx, self.mesh.nz);
+        c.surface_stiffness.resize(nx * nz, 0.0);
+        if s > 0.0 {
+            for j in 0..nz.saturating_sub(1) {
+                for i in 0..nx {
+                    let (below, above) = (self.mesh.element(i, j), self.mesh.element(i, j + 1));
+                    let jump = c.density[below] - c.density[above];
+                    if jump > 0.0 {
+                        c.surface_stiffness[below] = s * jump;
+                    }
+                }
+            }
+        }
+        if !self.topography.is_empty() {
+            for i in 0..nx {
+                let e = self.mesh.element(i, nz - 1);
+                let rho = c.density[e].max(0.0);
+                c.surface_stiffness[e] = self.stabilization_dt * g * rho;
+                let dx = self.mesh.xs[i + 1] - self.mesh.xs[i];
+                let (hl, hr) = (self.topography[i], self.topography[i + 1]);
+                // Local node 3 is top-left, 2 top-right.
+                c.force[e][7] -= rho * g * dx / 6.0 * (2.0 * hl + hr);
+                c.force[e][5] -= rho * g * dx / 6.0 * (2.0 * hr + hl);
+            }
+        }
+    }
+
+    /// Integrates the free surface's displacement over the step, `h += v_z Δt`.
+    fn advance_topography(&mut self, dt: f64) {
+        if self.topography.is_empty() {
+            return;
+        }
+        let nz = self.mesh.nz;
+        for (i, h) in self.topography.iter_mut().enumerate() {
+            let node = self.mesh.node(i, nz);
+            *h += self.solution.velocity[2 * node + 1] * dt;
         }
     }
 
@@ -575,10 +691,13 @@ impl Model {
         // The constitutive interval: dt_e with smoothing (then the solve does
         // not depend on dt), or dt itself, then chosen before the solve from
         // the previous step's speed.
+        let stabilized = self.time_control.stabilization > 0.0 || !self.topography.is_empty();
         let dt_before = match &elastic {
             Some(e) if e.needs_dt_before_solve() => Some(self.choose_dt(self.last_max_speed)?),
+            _ if stabilized => Some(self.choose_dt(self.last_max_speed)?),
             _ => None,
         };
+        self.stabilization_dt = if stabilized { dt_before.unwrap_or(0.0) } else { 0.0 };
         let h = elastic.map_or(0.0, |e| e.interval(dt_before.unwrap_or(e.dt_e)));
         self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
         if self.step_count == 0 && self.swarm.history.has_stress() {
@@ -628,6 +747,7 @@ impl Model {
         let (probes, analytic) = crate::probe::evaluate_all(self, report_time);
 
         let t_adv = Instant::now();
+        self.advance_topography(dt);
         self.advect(dt)?;
         times.advection = t_adv.elapsed().as_secs_f64();
 

@@ -83,6 +83,12 @@ pub struct ElementCoefficients {
     pub bulk_compliance: Vec<f64>,
     /// Bulk source `s_e` (elastic pressure history; 0 in a viscous scene).
     pub bulk_source: Vec<f64>,
+    /// Mean particle density of each element.
+    pub density: Vec<f64>,
+    /// Free-surface stabilisation on each element's top face, `θ Δt g Δρ`
+    /// (empty: none): adds `s ∫ N_a N_b dx` to the `v_z` of the two top nodes
+    /// ([`crate::stepper::Model`]'s `add_surface_stiffness` derives it).
+    pub surface_stiffness: Vec<f64>,
 }
 
 impl ElementCoefficients {
@@ -92,6 +98,8 @@ impl ElementCoefficients {
             force: vec![[0.0; 8]; n_elements],
             bulk_compliance: vec![0.0; n_elements],
             bulk_source: vec![0.0; n_elements],
+            density: vec![0.0; n_elements],
+            surface_stiffness: Vec::new(),
         }
     }
 }
@@ -385,6 +393,17 @@ impl StokesSolver {
                     for j in 0..8 {
                         k[8 * i + j] += s * b[i] * b[j];
                     }
+                }
+                if let Some(&st) = coeffs.surface_stiffness.get(e)
+                    && st > 0.0
+                {
+                    // v_z of the top-right (local 2) and top-left (local 3) nodes.
+                    let (a, b) = (5, 7);
+                    let d = st * hx / 3.0;
+                    k[8 * a + a] += d;
+                    k[8 * b + b] += d;
+                    k[8 * a + b] += 0.5 * d;
+                    k[8 * b + a] += 0.5 * d;
                 }
                 k
             })
