@@ -9,6 +9,7 @@ pub enum Analytic {
     MaxwellShear(MaxwellShear),
     StressBuildup(StressBuildup),
     Relaxation(Relaxation),
+    Flexure(Flexure),
 }
 
 impl Analytic {
@@ -21,6 +22,12 @@ impl Analytic {
             Analytic::StressBuildup(b) => match q {
                 Quantity::TauXx => Some(b.tau_xx(t)),
                 Quantity::SqrtJ2 => Some(b.tau_xx(t).abs()),
+                _ => None,
+            },
+            Analytic::Flexure(f) => match q {
+                Quantity::Topography => Some(f.deflection(start.0)),
+                Quantity::TopographyMax => Some(f.bulge().1),
+                Quantity::TopographyArgmax => Some(f.bulge().0),
                 _ => None,
             },
             Analytic::Relaxation(r) => {
@@ -42,6 +49,7 @@ impl Analytic {
             Analytic::MaxwellShear(_) => "maxwell_shear",
             Analytic::StressBuildup(_) => "stress_buildup",
             Analytic::Relaxation(_) => "relaxation",
+            Analytic::Flexure(_) => "flexure",
         }
     }
 
@@ -59,6 +67,7 @@ impl Analytic {
             Analytic::MaxwellShear(_) => &[Quantity::TauXz],
             Analytic::StressBuildup(_) => &[Quantity::TauXx, Quantity::SqrtJ2],
             Analytic::Relaxation(_) => &[Quantity::TauXx, Quantity::TauXz, Quantity::SqrtJ2],
+            Analytic::Flexure(_) => &[Quantity::Topography, Quantity::TopographyMax, Quantity::TopographyArgmax],
         }
     }
 }
@@ -284,9 +293,79 @@ pub struct Relaxation {
     pub relaxation_time: f64,
 }
 
+/// Thin elastic plate on a fluid under a line load (Turcotte & Schubert,
+/// BENCHMARKS.md B3), for an incompressible plate in plane strain.
+///
+/// Flexural rigidity `D = E h³/(12(1 − ν²))`; with `ν = ½` (incompressible)
+/// `E = 2μ(1 + ν) = 3μ` and `1 − ν² = ¾`, so `D = μ h³/3`. Flexural parameter
+/// `α = (4D/(Δρ g))^{1/4}`. Continuous plate under the line load `V0` at
+/// `x_load`: `w = −w0 e^{−u}(cos u + sin u)`, `u = |x − x_load|/α`,
+/// `w0 = V0 α³/(8D)`; the forebulge is the maximum of `w` at `u = π`, height
+/// `w0 e^{−π}`. Broken plate (free end at the load): `w = −w0 e^{−u} cos u`,
+/// `w0 = V0 α³/(4D)`; forebulge at `u = 3π/4`, height `w0 e^{−3π/4}/√2`.
+/// `w` is positive upwards (the topography `h`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Flexure {
+    /// Flexural parameter `α`.
+    pub alpha: f64,
+    /// Deflection under the load, `w0 > 0` (downwards).
+    pub w0: f64,
+    pub x_load: f64,
+    pub broken: bool,
+}
+
+impl Flexure {
+    /// From the plate's shear modulus and thickness, the density contrast
+    /// under it, gravity and the full line load (per unit length).
+    pub fn new(shear_modulus: f64, thickness: f64, density_contrast: f64, g: f64, load: f64, x_load: f64, broken: bool) -> Self {
+        let d = shear_modulus * thickness.powi(3) / 3.0;
+        let alpha = (4.0 * d / (density_contrast * g)).powf(0.25);
+        let w0 = load * alpha.powi(3) / if broken { 4.0 * d } else { 8.0 * d };
+        Flexure {
+            alpha,
+            w0,
+            x_load,
+            broken,
+        }
+    }
+    /// Deflection (positive up) at `x`.
+    pub fn deflection(&self, x: f64) -> f64 {
+        let u = (x - self.x_load).abs() / self.alpha;
+        if self.broken {
+            -self.w0 * (-u).exp() * u.cos()
+        } else {
+            -self.w0 * (-u).exp() * (u.cos() + u.sin())
+        }
+    }
+    /// Forebulge `(x, height)` (on the side `x > x_load`).
+    pub fn bulge(&self) -> (f64, f64) {
+        let u = if self.broken {
+            0.75 * std::f64::consts::PI
+        } else {
+            std::f64::consts::PI
+        };
+        (self.x_load + u * self.alpha, self.deflection(self.x_load + u * self.alpha))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn flexure_matches_the_textbook_numbers() {
+        // D = 93.75 · 0.2³ / 3 = 0.25, α = (4 · 0.25)^{1/4} = 1, w0 = 0.02/(8 · 0.25) = 0.01.
+        let f = Flexure::new(93.75, 0.2, 1.0, 1.0, 0.02, 0.0, false);
+        assert!((f.alpha - 1.0).abs() < 1e-12 && (f.w0 - 0.01).abs() < 1e-12);
+        assert!((f.deflection(0.0) + 0.01).abs() < 1e-15);
+        // First zero at 3πα/4, forebulge +0.0432 w0 at πα.
+        assert!(f.deflection(0.75 * std::f64::consts::PI).abs() < 1e-15);
+        let (xb, hb) = f.bulge();
+        assert!((xb - std::f64::consts::PI).abs() < 1e-12 && (hb / f.w0 - 0.04321).abs() < 1e-4);
+        let b = Flexure::new(93.75, 0.2, 1.0, 1.0, 0.02, 0.0, true);
+        assert!((b.w0 - 0.02).abs() < 1e-12);
+        assert!((b.bulge().1 / b.w0 - 0.0670).abs() < 1e-3);
+    }
 
     /// The tracer path integrates the velocity: finite-difference check.
     #[test]

@@ -31,10 +31,16 @@ pub enum Quantity {
     /// Position of the site (a tracer's, to follow material).
     X,
     Z,
+    /// Free-surface displacement `h` at a point of the surface.
+    Topography,
+    /// Largest `h` over a range of the surface (a forebulge's height).
+    TopographyMax,
+    /// Where that maximum lies (x; parabolic through the three nodes around it).
+    TopographyArgmax,
 }
 
 impl Quantity {
-    pub const ALL: [(&'static str, Quantity); 13] = [
+    pub const ALL: [(&'static str, Quantity); 16] = [
         ("vx", Quantity::Vx),
         ("vz", Quantity::Vz),
         ("speed", Quantity::Speed),
@@ -48,6 +54,9 @@ impl Quantity {
         ("plastic_fraction", Quantity::PlasticFraction),
         ("x", Quantity::X),
         ("z", Quantity::Z),
+        ("topography", Quantity::Topography),
+        ("topography_max", Quantity::TopographyMax),
+        ("topography_argmax", Quantity::TopographyArgmax),
     ];
     pub fn parse(s: &str) -> Option<Quantity> {
         Self::ALL.iter().find(|(n, _)| *n == s).map(|&(_, q)| q)
@@ -81,6 +90,8 @@ pub enum Site {
     Region { x: [f64; 2], z: [f64; 2] },
     /// The whole box.
     Domain,
+    /// A stretch `x0 ≤ x ≤ x1` of the free surface (`x0 = x1`: a point).
+    Surface { x0: f64, x1: f64 },
 }
 
 impl Site {
@@ -127,6 +138,7 @@ pub fn evaluate_all(model: &Model, time: f64) -> (Vec<f64>, Vec<Option<f64>>) {
             let (start, lagrangian) = match p.site {
                 Site::Tracer { x, z, .. } => ((x, z), true),
                 Site::Point { x, z } => ((x, z), false),
+                Site::Surface { x0, .. } => ((x0, 0.0), false),
                 Site::Region { .. } | Site::Domain => ((0.0, 0.0), false),
             };
             a.value(p.quantity, start, lagrangian, time)
@@ -139,6 +151,7 @@ pub fn evaluate_all(model: &Model, time: f64) -> (Vec<f64>, Vec<Option<f64>>) {
 pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
     let mesh = &model.mesh;
     match probe.site {
+        Site::Surface { x0, x1 } => surface_value(model, probe.quantity, x0, x1),
         Site::Point { x, z } => point_value(model, probe.quantity, x, z),
         Site::Tracer { index, .. } => {
             let t = &model.tracers[index];
@@ -183,6 +196,49 @@ pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
                 sum / wsum
             }
         },
+    }
+}
+
+/// Topography quantities along the free surface (NaN without one).
+fn surface_value(model: &Model, q: Quantity, x0: f64, x1: f64) -> f64 {
+    let h = &model.topography;
+    let xs = &model.mesh.xs;
+    if h.is_empty() {
+        return f64::NAN;
+    }
+    let at = |x: f64| -> f64 {
+        let i = xs.partition_point(|&v| v <= x).clamp(1, xs.len() - 1) - 1;
+        let t = ((x - xs[i]) / (xs[i + 1] - xs[i])).clamp(0.0, 1.0);
+        h[i] * (1.0 - t) + h[i + 1] * t
+    };
+    match q {
+        Quantity::Topography => at(x0),
+        Quantity::TopographyMax | Quantity::TopographyArgmax => {
+            let Some(k) = (0..xs.len())
+                .filter(|&k| xs[k] >= x0 && xs[k] <= x1)
+                .max_by(|&a, &b| h[a].total_cmp(&h[b]))
+            else {
+                return f64::NAN;
+            };
+            // Parabola through the neighbours (when both exist in the mesh).
+            let (mut x_max, mut h_max) = (xs[k], h[k]);
+            if k > 0 && k + 1 < xs.len() {
+                let (xa, xb, xc) = (xs[k - 1], xs[k], xs[k + 1]);
+                let (ha, hb, hc) = (h[k - 1], h[k], h[k + 1]);
+                let denom = (xa - xb) * (xa - xc) * (xb - xc);
+                let a = (xc * (hb - ha) + xb * (ha - hc) + xa * (hc - hb)) / denom;
+                let b = (xc * xc * (ha - hb) + xb * xb * (hc - ha) + xa * xa * (hb - hc)) / denom;
+                if a < 0.0 {
+                    let xv = -b / (2.0 * a);
+                    if xv >= xa && xv <= xc {
+                        x_max = xv;
+                        h_max = hb + a * (xv - xb) * (xv - xb) + (2.0 * a * xb + b) * (xv - xb);
+                    }
+                }
+            }
+            if q == Quantity::TopographyMax { h_max } else { x_max }
+        }
+        _ => f64::NAN,
     }
 }
 

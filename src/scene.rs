@@ -396,6 +396,10 @@ pub struct ProbeFile {
     pub region: Option<RegionFile>,
     #[serde(default)]
     pub domain: bool,
+    /// A point `x` of the free surface (topography).
+    pub surface_x: Option<f64>,
+    /// A stretch `[x0, x1]` of the free surface (topography_max, topography_argmax).
+    pub surface_range: Option<[f64; 2]>,
     #[serde(default)]
     pub analytic: bool,
 }
@@ -418,6 +422,19 @@ pub enum AnalyticFile {
     StressBuildup { material: String },
     /// Relaxation of the initial stress of `material`.
     Relaxation { material: String },
+    /// Thin elastic plate `material` of `thickness` on the fluid `mantle`
+    /// under a line `load` (per unit length, the whole load: twice what the
+    /// box holds when the load sits on its mirror side) at `x_load`.
+    Flexure {
+        material: String,
+        mantle: String,
+        thickness: f64,
+        load: f64,
+        #[serde(default)]
+        x_load: f64,
+        #[serde(default)]
+        broken: bool,
+    },
 }
 
 // ---------------------------------------------------------------------------
@@ -1051,7 +1068,7 @@ impl Validator<'_> {
         // Analytic solution.
         let analytic = match &f.analytic {
             None => None,
-            Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &regions, &index)?),
+            Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &regions, &index, gravity)?),
         };
 
         // Probes.
@@ -1079,13 +1096,56 @@ impl Validator<'_> {
                     format!("unknown quantity `{}`; known: {}", pf.quantity, known.join(", ")),
                 )
             })?;
-            let n_sites =
-                pf.point.is_some() as u8 + pf.tracer.is_some() as u8 + pf.region.is_some() as u8 + pf.domain as u8;
+            let n_sites = pf.point.is_some() as u8
+                + pf.tracer.is_some() as u8
+                + pf.region.is_some() as u8
+                + pf.domain as u8
+                + pf.surface_x.is_some() as u8
+                + pf.surface_range.is_some() as u8;
             if n_sites > 1 {
-                return Err(self.err(&base, "give one of point, tracer, region or domain"));
+                return Err(self.err(
+                    &base,
+                    "give one of point, tracer, region, domain, surface_x or surface_range",
+                ));
+            }
+            let on_surface = matches!(
+                quantity,
+                Quantity::Topography | Quantity::TopographyMax | Quantity::TopographyArgmax
+            );
+            if on_surface && boundary.top != SideCondition::FreeSurface {
+                return Err(self.err(
+                    &format!("{base}.quantity"),
+                    "topography needs a free-surface top (boundary.top = \"free_surface\")",
+                ));
+            }
+            let wants = if quantity == Quantity::Topography {
+                (pf.surface_x.is_some(), "topography is read at a point of the surface: give surface_x = x")
+            } else {
+                (
+                    pf.surface_range.is_some(),
+                    "topography_max and topography_argmax are read over a stretch of the surface: give surface_range = [x0, x1]",
+                )
+            };
+            if on_surface != (pf.surface_x.is_some() || pf.surface_range.is_some()) || (on_surface && !wants.0) {
+                return Err(self.err(
+                    &base,
+                    if on_surface {
+                        wants.1
+                    } else {
+                        "surface_x and surface_range are for the topography quantities"
+                    },
+                ));
             }
             let inside = |q: [f64; 2]| q[0] >= mx[0] && q[0] <= mx[1] && q[1] >= mz[0] && q[1] <= mz[1];
-            let site = if let Some(pt) = pf.point {
+            let site = if let Some(x) = pf.surface_x {
+                if !(x.is_finite() && x >= mx[0] && x <= mx[1]) {
+                    return Err(self.err(&format!("{base}.surface_x"), "the point lies outside the box"));
+                }
+                Site::Surface { x0: x, x1: x }
+            } else if let Some(r) = pf.surface_range {
+                let r = self.range(&format!("{base}.surface_range"), r)?;
+                Site::Surface { x0: r[0], x1: r[1] }
+            } else if let Some(pt) = pf.point {
                 if !inside(pt) {
                     return Err(self.err(&format!("{base}.point"), "the point lies outside the box"));
                 }
@@ -1433,8 +1493,39 @@ impl Validator<'_> {
         materials: &[Material],
         regions: &[Region],
         index: &BTreeMap<String, u16>,
+        gravity: [f64; 2],
     ) -> Result<Analytic> {
         match a {
+            AnalyticFile::Flexure {
+                material,
+                mantle,
+                thickness,
+                load,
+                x_load,
+                broken,
+            } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let Some(&k) = index.get(mantle) else {
+                    return Err(self.err("analytic.mantle", format!("unknown material `{mantle}`")));
+                };
+                let rho = materials[k as usize].density;
+                let h = self.positive("analytic.thickness", *thickness, "the plate thickness")?;
+                let v0 = self.positive("analytic.load", *load, "the line load")?;
+                let g = -gravity[1];
+                if g <= 0.0 || gravity[0] != 0.0 {
+                    return Err(self.err("physics.gravity", "the flexure solution needs gravity straight down"));
+                }
+                if boundary.top != SideCondition::FreeSurface {
+                    return Err(self.err(
+                        "analytic",
+                        "the flexure solution is the deflection of a free surface: set boundary.top = \"free_surface\"",
+                    ));
+                }
+                let mu = m.shear_modulus.unwrap_or(f64::INFINITY);
+                Ok(Analytic::Flexure(crate::analytic::Flexure::new(
+                    mu, h, rho, g, v0, *x_load, *broken,
+                )))
+            }
             AnalyticFile::Compression { material } => {
                 let Some(&m) = index.get(material) else {
                     return Err(self.err("analytic.material", format!("unknown material `{material}`")));

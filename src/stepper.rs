@@ -744,10 +744,16 @@ impl Model {
         times.history = t_hist.elapsed().as_secs_f64();
         // A visco-elastic solve gives the stress at the end of the step.
         let report_time = if elastic.is_some() { self.time + dt } else { self.time };
+        if elastic.is_some() {
+            // The topography at the end of the step, with the stress.
+            self.advance_topography(dt);
+        }
         let (probes, analytic) = crate::probe::evaluate_all(self, report_time);
 
         let t_adv = Instant::now();
-        self.advance_topography(dt);
+        if elastic.is_none() {
+            self.advance_topography(dt);
+        }
         self.advect(dt)?;
         times.advection = t_adv.elapsed().as_secs_f64();
 

@@ -7,6 +7,7 @@ mod cli;
 mod common;
 mod compression;
 mod elasticity;
+mod flexure;
 mod plasticity;
 mod rayleigh_taylor;
 mod scene_errors;

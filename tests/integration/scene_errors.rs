@@ -224,3 +224,31 @@ fn bad_elastic_input_is_refused() {
     .unwrap();
     assert!(s.warnings.iter().any(|w| w.contains("0.2")), "{:?}", s.warnings);
 }
+
+#[test]
+fn free_surface_and_topography_misuse_is_refused() {
+    let text = GOOD.replace("bottom = \"free_slip\"", "bottom = \"free_surface\"");
+    let (_, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("boundary.bottom"));
+    assert!(msg.contains("top"), "{msg}");
+    let text = GOOD.replace("top = \"free_slip\"", "top = \"open_hydrostatic\"");
+    let (_, field, _) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("boundary.top"));
+    let text = GOOD.replace(
+        "bottom = \"free_slip\"",
+        "bottom = { type = \"open_hydrostatic\", column_x = 3.0 }",
+    );
+    let (_, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("boundary.bottom.column_x"));
+    assert!(msg.contains("in the box"), "{msg}");
+    let probe = "[[probes]]\nname = \"h\"\nquantity = \"topography\"\nsurface_x = 0.5\n";
+    let (_, field, msg) = error_of(&format!("{GOOD}{probe}"), &[]);
+    assert_eq!(field.as_deref(), Some("probes.0.quantity"));
+    assert!(msg.contains("free_surface"), "{msg}");
+    let surface = GOOD.replace("top = \"free_slip\"", "top = \"free_surface\"");
+    let probe = "[[probes]]\nname = \"h\"\nquantity = \"topography_max\"\nsurface_x = 0.5\n";
+    let (_, _, msg) = error_of(&format!("{surface}{probe}"), &[]);
+    assert!(msg.contains("surface_range"), "{msg}");
+    let (_, field, _) = error_of(&surface, &["time.stabilization=2.0"]);
+    assert_eq!(field.as_deref(), Some("time.stabilization"));
+}
