@@ -67,7 +67,11 @@ impl Analytic {
             Analytic::MaxwellShear(_) => &[Quantity::TauXz],
             Analytic::StressBuildup(_) => &[Quantity::TauXx, Quantity::SqrtJ2],
             Analytic::Relaxation(_) => &[Quantity::TauXx, Quantity::TauXz, Quantity::SqrtJ2],
-            Analytic::Flexure(_) => &[Quantity::Topography, Quantity::TopographyMax, Quantity::TopographyArgmax],
+            Analytic::Flexure(_) => &[
+                Quantity::Topography,
+                Quantity::TopographyMax,
+                Quantity::TopographyArgmax,
+            ],
         }
     }
 }
@@ -317,7 +321,15 @@ pub struct Flexure {
 impl Flexure {
     /// From the plate's shear modulus and thickness, the density contrast
     /// under it, gravity and the full line load (per unit length).
-    pub fn new(shear_modulus: f64, thickness: f64, density_contrast: f64, g: f64, load: f64, x_load: f64, broken: bool) -> Self {
+    pub fn new(
+        shear_modulus: f64,
+        thickness: f64,
+        density_contrast: f64,
+        g: f64,
+        load: f64,
+        x_load: f64,
+        broken: bool,
+    ) -> Self {
         let d = shear_modulus * thickness.powi(3) / 3.0;
         let alpha = (4.0 * d / (density_contrast * g)).powf(0.25);
         let w0 = load * alpha.powi(3) / if broken { 4.0 * d } else { 8.0 * d };
@@ -344,7 +356,10 @@ impl Flexure {
         } else {
             std::f64::consts::PI
         };
-        (self.x_load + u * self.alpha, self.deflection(self.x_load + u * self.alpha))
+        (
+            self.x_load + u * self.alpha,
+            self.deflection(self.x_load + u * self.alpha),
+        )
     }
 }
 

@@ -202,6 +202,86 @@ fn yield_state(
     ))
 }
 
+/// The Newton correction of the element matrices at the iterate `velocity`
+/// (Picard–Newton: the yield stress's pressure dependence is left out, which
+/// keeps the tangent symmetric), written into `coeffs.tangent`, and the
+/// matching right-hand side added to `coeffs.force`.
+///
+/// Derivation. At yield a particle's stress is `τ = τ_y e/|e|` with
+/// `e = 2 D̂(u) + χ/η_eff` (the trial direction, [`crate::rheology::yield_scale`])
+/// and `|e| = (e_xx² + e_xz²)^{1/2}`, so with `n = e/|e|` and `η' = λ η_eff = τ_y/|e|`
+/// its derivative is `dτ/du = 2η' (I − n nᵀ) B`, where `B u = (D̂_xx, D_xz)`.
+/// The weak form's stress term is `∫ τ : D(v) = ∫ 2 (Bv)ᵀ τ`, so the Picard
+/// matrix is `∫ 4η' BᵀB` and the Jacobian `∫ 4η' Bᵀ(I − n nᵀ)B`: each
+/// yielding particle subtracts `4 η' w (Bᵀn)(Bᵀn)ᵀ`. The tangent keeps the
+/// viscosity floor along `n` (the subtraction is scaled by `1 − η_floor/η'`),
+/// so it stays positive definite; particles held at the floor contribute
+/// none. The Newton system `J u_{k+1} + Bᵀp = f + (J − K) u_k` moves the
+/// correction applied to the current iterate to the right side:
+/// `+4 η' w (1 − η_floor/η') (Bᵀn) (n · B u_k)` per particle.
+///
+/// A pressure-dependent yield stress adds `dτ/dp = (∂τ_y/∂p) n`, the
+/// coupling `G = Σ_p 2 w (∂τ_y/∂p) Bᵀn` of each element pressure into its
+/// momentum equations. It is left out: with it the saddle point is not
+/// symmetric, and the augmented-Lagrangian pressure iteration (which
+/// reuses the symmetric factorisation of `J`) stalled at a divergence
+/// residual of 1e-8 after 400 iterations on the Spiegelman case. Without
+/// it the Drucker–Prager iteration converges linearly (a ratio of about
+/// 0.7 per iteration there) instead of quadratically.
+pub fn newton_tangent(
+    mesh: &Mesh,
+    swarm: &Swarm,
+    table: &MaterialTable,
+    plasticity: &Plasticity,
+    velocity: &[f64],
+    element_pressure: &[f64],
+    coeffs: &mut ElementCoefficients,
+) {
+    let n_el = mesh.n_elements();
+    coeffs.tangent.resize(n_el, [0.0; 64]);
+    let floor = plasticity.viscosity_floor;
+    coeffs
+        .tangent
+        .par_iter_mut()
+        .zip(coeffs.force.par_iter_mut())
+        .enumerate()
+        .for_each(|(e, (t, f))| {
+            *t = [0.0; 64];
+            let (hx, hz) = mesh.element_size(e);
+            let nodes = mesh.element_field_nodes(e);
+            for p in swarm.cell_start[e]..swarm.cell_start[e + 1] {
+                let Some((lambda, txx, txz, _)) =
+                    yield_state(mesh, swarm, table, plasticity, velocity, element_pressure, p)
+                else {
+                    continue;
+                };
+                let eta = lambda * table.viscosity[swarm.material[p] as usize];
+                if lambda >= 1.0 || eta <= floor * (1.0 + 1e-12) {
+                    continue;
+                }
+                let norm = txx.hypot(txz);
+                let (nxx, nxz) = (txx / norm, txz / norm);
+                let (xi, et) = (swarm.xi[p], swarm.eta[p]);
+                let mut g = [0.0; 8];
+                let mut nd = 0.0;
+                for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+                    let dx = xa * (1.0 + ea * et) / (2.0 * hx);
+                    let dz = ea * (1.0 + xa * xi) / (2.0 * hz);
+                    g[2 * a] = 0.5 * (nxx * dx + nxz * dz);
+                    g[2 * a + 1] = 0.5 * (nxz * dx - nxx * dz);
+                    nd += g[2 * a] * velocity[2 * nodes[a]] + g[2 * a + 1] * velocity[2 * nodes[a] + 1];
+                }
+                let c = 4.0 * (eta - floor) * swarm.weight[p];
+                for i in 0..8 {
+                    for j in 0..8 {
+                        t[8 * i + j] -= c * g[i] * g[j];
+                    }
+                    f[i] -= c * g[i] * nd;
+                }
+            }
+        });
+}
+
 /// Each particle's yield scale `λ` for the velocity field `velocity` (1 for
 /// materials without a yield law).
 pub fn yield_scales(

@@ -20,6 +20,7 @@ pub mod error;
 pub mod geometry;
 pub mod material;
 pub mod mesh;
+pub mod nonlinear;
 pub mod output;
 pub mod probe;
 pub mod rheology;

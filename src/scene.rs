@@ -19,6 +19,7 @@ use crate::error::{Error, Result, SceneLocation};
 use crate::geometry::{Region, Shape, material_at};
 use crate::material::Material;
 use crate::mesh::Mesh;
+use crate::nonlinear::NonlinearMethod;
 use crate::probe::{Probe, Quantity, Site};
 use crate::rheology::{ElasticSettings, HistoryScheme};
 use crate::stepper::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
@@ -282,7 +283,14 @@ impl<'de> Deserialize<'de> for SideFile {
                     "periodic" => Ok(SideFile::Periodic),
                     other => Err(E::unknown_variant(
                         other,
-                        &["free_slip", "no_slip", "open", "open_hydrostatic", "free_surface", "periodic"],
+                        &[
+                            "free_slip",
+                            "no_slip",
+                            "open",
+                            "open_hydrostatic",
+                            "free_surface",
+                            "periodic",
+                        ],
                     )),
                 }
             }
@@ -360,6 +368,10 @@ pub struct SolverFile {
     pub strict_convergence: bool,
     /// Lower bound on effective viscosities at yield (default 1e-3 × the smallest viscosity).
     pub viscosity_floor: Option<f64>,
+    /// "picard" or "anderson" (Anderson-accelerated Picard).
+    pub nonlinear_method: Option<String>,
+    /// Previous iterates Anderson mixes (default 5).
+    pub anderson_depth: Option<i64>,
 }
 
 fn default_penalty() -> f64 {
@@ -382,6 +394,8 @@ impl Default for SolverFile {
             max_nonlinear_iterations: None,
             strict_convergence: false,
             viscosity_floor: None,
+            nonlinear_method: None,
+            anderson_depth: None,
         }
     }
 }
@@ -1057,6 +1071,30 @@ impl Validator<'_> {
                 Some(v) => self.positive("solver.viscosity_floor", v, "the viscosity floor")?,
                 None => 1e-3 * min_visc,
             },
+            method: match (f.solver.nonlinear_method.as_deref(), f.solver.anderson_depth) {
+                (None | Some("picard"), None) => NonlinearMethod::Picard,
+                (Some("picard"), Some(_)) => {
+                    self.warnings
+                        .push("solver.anderson_depth is ignored: nonlinear_method is \"picard\"".into());
+                    NonlinearMethod::Picard
+                }
+                (Some("newton"), _) => NonlinearMethod::Newton,
+                (Some("anderson"), d) | (None, d @ Some(_)) => NonlinearMethod::Anderson {
+                    depth: match d {
+                        None => 5,
+                        Some(d) if (1..=50).contains(&d) => d as usize,
+                        Some(d) => {
+                            return Err(self.err("solver.anderson_depth", format!("must be between 1 and 50, got {d}")));
+                        }
+                    },
+                },
+                (Some(other), _) => {
+                    return Err(self.err(
+                        "solver.nonlinear_method",
+                        format!("unknown method `{other}`; known: picard, anderson, newton"),
+                    ));
+                }
+            },
         };
         if !materials.iter().any(|m| m.yield_law.is_some())
             && (f.solver.nonlinear_tolerance.is_some() || f.solver.max_nonlinear_iterations.is_some())
@@ -1119,7 +1157,10 @@ impl Validator<'_> {
                 ));
             }
             let wants = if quantity == Quantity::Topography {
-                (pf.surface_x.is_some(), "topography is read at a point of the surface: give surface_x = x")
+                (
+                    pf.surface_x.is_some(),
+                    "topography is read at a point of the surface: give surface_x = x",
+                )
             } else {
                 (
                     pf.surface_range.is_some(),
@@ -1485,6 +1526,8 @@ impl Validator<'_> {
         })
     }
 
+    // The analytic solutions read every part of the validated scene.
+    #[allow(clippy::too_many_arguments)]
     fn analytic(
         &mut self,
         a: &AnalyticFile,

@@ -12,16 +12,17 @@
 
 use std::time::Instant;
 
-use crate::assembly::{Plasticity, gather_coefficients, update_history, yield_scales};
+use crate::assembly::{Plasticity, gather_coefficients, newton_tangent, update_history, yield_scales};
 use crate::boundary::{Boundary, Side, SideCondition};
 use crate::error::{Error, Phase, Result};
 use crate::geometry::{Region, material_at};
 use crate::material::Material;
 use crate::mesh::Mesh;
+use crate::nonlinear::{Anderson, NonlinearMethod};
 use crate::probe::{Probe, Tracer};
 use crate::rheology::{ElasticSettings, MaterialTable, Terms};
 use crate::stokes::{
-    ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
+    Assembled, ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
 };
 use crate::swarm::{Population, PopulationReport, Swarm};
 
@@ -84,6 +85,8 @@ pub struct NonlinearSettings {
     pub strict: bool,
     /// Lower bound on any effective viscosity at yield.
     pub viscosity_floor: f64,
+    /// Plain or Anderson-accelerated Picard ([`crate::nonlinear`]).
+    pub method: NonlinearMethod,
 }
 
 impl Default for NonlinearSettings {
@@ -94,13 +97,21 @@ impl Default for NonlinearSettings {
             max_iterations: 50,
             strict: false,
             viscosity_floor: 0.0,
+            method: NonlinearMethod::Picard,
         }
     }
 }
 
 /// What the nonlinear loop of a step did.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct NonlinearStats {
+    /// Relative residual of each iterate after the first (the residual
+    /// history; empty without yield).
+    pub residuals: Vec<f64>,
+    /// Relative velocity change of each iteration after the first.
+    pub changes: Vec<f64>,
+    /// Newton iterations: the accepted line-search step (0: fell back to Picard).
+    pub line_search: Vec<f64>,
     /// Solves in the loop (1 without yield).
     pub iterations: usize,
     /// Relative velocity change of the last iteration.
@@ -406,39 +417,24 @@ impl Model {
             1
         };
         let mut previous: Vec<f64> = Vec::new();
+        let n_vel = self.solution.velocity.len();
+        let mut anderson = match self.nonlinear.method {
+            NonlinearMethod::Anderson { depth } if plastic => Some(Anderson::new(depth, n_vel)),
+            _ => None,
+        };
+        let newton = plastic && self.nonlinear.method == NonlinearMethod::Newton;
+        let mut state: Vec<f64> = Vec::new();
+        let mut asm = self.prepare_system(plastic, &mut scale, &mut times);
         for it in 0..max_it {
-            let t0 = Instant::now();
-            if plastic {
-                yield_scales(
-                    &self.mesh,
-                    &self.swarm,
-                    &self.table,
-                    &self.plasticity,
-                    &self.solution.velocity,
-                    &self.solution.pressure,
-                    &mut scale,
-                );
-            }
-            gather_coefficients(
-                &self.mesh,
-                &self.swarm,
-                &self.table,
-                self.gravity,
-                &scale,
-                &mut self.coefficients,
-            );
-            self.add_hydrostatic_tractions();
-            self.add_surface_stiffness();
-            times.particle_pass += t0.elapsed().as_secs_f64();
-            let t1 = Instant::now();
-            let asm = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
-            times.assembly += t1.elapsed().as_secs_f64();
+            let mut r_k = f64::NAN;
             if plastic && it > 0 {
                 // The residual of the last iterate in the system its own
                 // yield scales give: the same assembly the next solve uses.
                 nl.residual = self
                     .solver
                     .residual(&self.mesh, &self.coefficients, &asm, &self.solution);
+                nl.residuals.push(nl.residual);
+                r_k = nl.residual;
                 if nl.velocity_change <= self.nonlinear.velocity_tolerance
                     && nl.residual <= self.nonlinear.residual_tolerance
                 {
@@ -449,20 +445,85 @@ impl Model {
             if plastic {
                 previous.clone_from(&self.solution.velocity);
             }
-            stats = self
-                .solver
-                .solve_assembled(
+            if anderson.is_some() || newton {
+                state.clear();
+                state.extend_from_slice(&self.solution.velocity);
+                state.extend_from_slice(&self.solution.pressure);
+            }
+            let mut picard = true;
+            if newton && it > 0 {
+                // Newton step from the current iterate, then a backtracking
+                // line search on the residual (each trial costs a particle
+                // pass and an assembly, no factorisation).
+                let t0 = Instant::now();
+                newton_tangent(
                     &self.mesh,
-                    &self.constraints,
-                    &self.coefficients,
-                    &asm,
-                    &mut self.solution,
-                )
-                .map_err(|e| self.run_error(Phase::Solve, e.to_string()))?;
+                    &self.swarm,
+                    &self.table,
+                    &self.plasticity,
+                    &self.solution.velocity,
+                    &self.solution.pressure,
+                    &mut self.coefficients,
+                );
+                times.particle_pass += t0.elapsed().as_secs_f64();
+                let t1 = Instant::now();
+                let asm_n = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
+                times.assembly += t1.elapsed().as_secs_f64();
+                self.coefficients.tangent.clear();
+                stats = self.solve_step(&asm_n, &mut times)?;
+                let full: Vec<f64> = self
+                    .solution
+                    .velocity
+                    .iter()
+                    .chain(&self.solution.pressure)
+                    .copied()
+                    .collect();
+                let mut alpha = 1.0;
+                loop {
+                    for (i, (v, x0)) in full.iter().zip(&state).enumerate() {
+                        let x = x0 + alpha * (v - x0);
+                        if i < n_vel {
+                            self.solution.velocity[i] = x;
+                        } else {
+                            self.solution.pressure[i - n_vel] = x;
+                        }
+                    }
+                    asm = self.prepare_system(plastic, &mut scale, &mut times);
+                    let r = self
+                        .solver
+                        .residual(&self.mesh, &self.coefficients, &asm, &self.solution);
+                    if r <= (1.0 - 1e-4 * alpha) * r_k {
+                        picard = false;
+                        break;
+                    }
+                    if alpha < 0.1 {
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                nl.line_search.push(if picard { 0.0 } else { alpha });
+                if picard {
+                    // No decrease along the Newton direction: a Picard step.
+                    self.solution.velocity.copy_from_slice(&state[..n_vel]);
+                    self.solution.pressure.copy_from_slice(&state[n_vel..]);
+                    asm = self.prepare_system(plastic, &mut scale, &mut times);
+                }
+            }
+            if picard {
+                stats = self.solve_step(&asm, &mut times)?;
+                if let Some(aa) = anderson.as_mut() {
+                    let mut g = Vec::with_capacity(state.len());
+                    g.extend_from_slice(&self.solution.velocity);
+                    g.extend_from_slice(&self.solution.pressure);
+                    let next = aa.next(&state, &g);
+                    self.solution.velocity.copy_from_slice(&next[..n_vel]);
+                    self.solution.pressure.copy_from_slice(&next[n_vel..]);
+                }
+                if plastic && it + 1 < max_it {
+                    asm = self.prepare_system(plastic, &mut scale, &mut times);
+                }
+            }
             nl.iterations = it + 1;
-            times.factorisation += stats.factorisation_s;
-            times.solve += stats.solve_s;
-            self.check_solution(&stats)?;
             if plastic {
                 let norm = self.solution.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
                 let diff = self
@@ -474,6 +535,9 @@ impl Model {
                     .sum::<f64>()
                     .sqrt();
                 nl.velocity_change = if norm > 0.0 { diff / norm } else { diff };
+                if it > 0 {
+                    nl.changes.push(nl.velocity_change);
+                }
             } else {
                 nl.converged = true;
             }
@@ -496,6 +560,56 @@ impl Model {
             }
         }
         Ok((stats, times, nl))
+    }
+
+    /// The yield scales of the current solution (with yield), the particle
+    /// pass, the boundary terms and the assembly of the system they give.
+    fn prepare_system(&mut self, plastic: bool, scale: &mut Vec<f64>, times: &mut PhaseTimes) -> Assembled {
+        let t0 = Instant::now();
+        if plastic {
+            yield_scales(
+                &self.mesh,
+                &self.swarm,
+                &self.table,
+                &self.plasticity,
+                &self.solution.velocity,
+                &self.solution.pressure,
+                scale,
+            );
+        }
+        gather_coefficients(
+            &self.mesh,
+            &self.swarm,
+            &self.table,
+            self.gravity,
+            scale,
+            &mut self.coefficients,
+        );
+        self.add_hydrostatic_tractions();
+        self.add_surface_stiffness();
+        times.particle_pass += t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let asm = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
+        times.assembly += t1.elapsed().as_secs_f64();
+        asm
+    }
+
+    /// One linear solve of the assembled system into `self.solution`.
+    fn solve_step(&mut self, asm: &Assembled, times: &mut PhaseTimes) -> Result<StokesStats> {
+        let stats = self
+            .solver
+            .solve_assembled(
+                &self.mesh,
+                &self.constraints,
+                &self.coefficients,
+                asm,
+                &mut self.solution,
+            )
+            .map_err(|e| self.run_error(Phase::Solve, e.to_string()))?;
+        times.factorisation += stats.factorisation_s;
+        times.solve += stats.solve_s;
+        self.check_solution(&stats)?;
+        Ok(stats)
     }
 
     /// Adds `∫ N_a t ds` of the lithostatic traction `t = −p_ref n` on each

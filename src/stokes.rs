@@ -89,6 +89,9 @@ pub struct ElementCoefficients {
     /// (empty: none): adds `s ∫ N_a N_b dx` to the `v_z` of the two top nodes
     /// ([`crate::stepper::Model`]'s `add_surface_stiffness` derives it).
     pub surface_stiffness: Vec<f64>,
+    /// Newton correction of each element matrix (empty: Picard);
+    /// [`crate::assembly::newton_tangent`].
+    pub tangent: Vec<[f64; 64]>,
 }
 
 impl ElementCoefficients {
@@ -100,6 +103,7 @@ impl ElementCoefficients {
             bulk_source: vec![0.0; n_elements],
             density: vec![0.0; n_elements],
             surface_stiffness: Vec::new(),
+            tangent: Vec::new(),
         }
     }
 }
@@ -392,6 +396,11 @@ impl StokesSolver {
                 for i in 0..8 {
                     for j in 0..8 {
                         k[8 * i + j] += s * b[i] * b[j];
+                    }
+                }
+                if let Some(t) = coeffs.tangent.get(e) {
+                    for (kv, tv) in k.iter_mut().zip(t) {
+                        *kv += tv;
                     }
                 }
                 if let Some(&st) = coeffs.surface_stiffness.get(e)

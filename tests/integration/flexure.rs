@@ -65,6 +65,11 @@ fn free_surface_is_stable_with_long_steps() {
     let (v, a) = (last.probes[0], last.analytic[0].expect("analytic"));
     assert!((v - a).abs() < 0.03 * a.abs(), "w_load {v} against {a}");
     for r in &reports {
-        assert!(r.probes[0].abs() < 2.0 * a.abs(), "overshoot at t = {}: {}", r.time, r.probes[0]);
+        assert!(
+            r.probes[0].abs() < 2.0 * a.abs(),
+            "overshoot at t = {}: {}",
+            r.time,
+            r.probes[0]
+        );
     }
 }

@@ -8,6 +8,7 @@ mod common;
 mod compression;
 mod elasticity;
 mod flexure;
+mod nonlinear;
 mod plasticity;
 mod rayleigh_taylor;
 mod scene_errors;
