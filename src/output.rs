@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::stepper::{Model, StepReport};
 
-/// Writes `step,time,dt,wall_s,…` rows.
+/// Writes `step,time,dt,wall_s,…` rows: solver statistics, the wall time
+/// of each phase of the step in seconds, then the probes.
 pub struct CsvWriter {
     path: PathBuf,
     out: std::io::BufWriter<std::fs::File>,
@@ -25,7 +26,7 @@ impl CsvWriter {
         let file = std::fs::File::create(path).map_err(io)?;
         let mut out = std::io::BufWriter::new(file);
         let mut header = String::from(
-            "step,time,dt,wall_s,pressure_iterations,divergence_residual,nonlinear_iterations,nonlinear_residual,yielding,particles,added,removed,max_speed",
+            "step,time,dt,wall_s,pressure_iterations,divergence_residual,nonlinear_iterations,nonlinear_residual,yielding,particles,added,removed,max_speed,particle_s,assembly_s,factorisation_s,solve_s,history_s,advection_s,population_s",
         );
         for p in &model.probes {
             header.push(',');
@@ -62,6 +63,18 @@ impl CsvWriter {
             r.population.removed,
             r.max_speed
         );
+        let t = &r.times;
+        for s in [
+            t.particle_pass,
+            t.assembly,
+            t.factorisation,
+            t.solve,
+            t.history,
+            t.advection,
+            t.population,
+        ] {
+            row.push_str(&format!(",{s:.4e}"));
+        }
         for (k, p) in model.probes.iter().enumerate() {
             row.push_str(&format!(",{:.10e}", r.probes[k]));
             if p.analytic.is_some() {
