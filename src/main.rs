@@ -45,23 +45,42 @@ enum Command {
         #[arg(long, default_value = "stability-out")]
         out: PathBuf,
     },
-    /// Time steps of the compression scene over resolutions, split into phases.
+    /// Speed against error over the benchmark scenes (resolution, particles per
+    /// cell and time-step sweeps); with `--timing`, `--scene` or `--resolutions`,
+    /// per-resolution timing of one scene split into phases.
     Bench {
-        /// Fewer resolutions and steps (finishes in about a minute).
+        /// Small resolutions and short model times (a few minutes).
         #[arg(long)]
         quick: bool,
-        /// Directory for bench.csv and bench.md.
+        /// Directory for bench.csv, bench.md and the plots.
         #[arg(long, default_value = "bench-out")]
         out: PathBuf,
-        /// Scene to time (default: the shipped compression scene).
+        /// Sweep only these benchmark scenes, e.g. `--scenes maxwell-shear,stress-buildup`.
+        #[arg(long, value_delimiter = ',')]
+        scenes: Option<Vec<String>>,
+        /// Run every case in this process (faster to start; no per-run peak RSS).
+        #[arg(long)]
+        in_process: bool,
+        /// Per-resolution timing of one scene instead of the sweep.
+        #[arg(long)]
+        timing: bool,
+        /// Scene to time (default: the shipped compression scene); implies `--timing`.
         #[arg(long)]
         scene: Option<PathBuf>,
-        /// Resolutions (elements per side), e.g. `--resolutions 16,32,64`.
+        /// Resolutions (elements per side), e.g. `--resolutions 16,32,64`; implies `--timing`.
         #[arg(long, value_delimiter = ',')]
         resolutions: Option<Vec<usize>>,
-        /// Particles per cell.
+        /// Particles per cell of the timing mode.
         #[arg(long, default_value_t = 16)]
         per_cell: usize,
+    },
+    /// One case of the bench sweep, run by `vepic bench` in a child process
+    /// so its peak memory is its own.
+    #[command(hide = true)]
+    BenchCase {
+        scene: String,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
 }
 
@@ -94,10 +113,27 @@ fn main() -> ExitCode {
         Some(Command::Bench {
             quick,
             out,
+            scenes,
+            in_process,
+            timing,
             scene,
             resolutions,
             per_cell,
-        }) => vepic::bench::run_bench(quick, &out, scene.as_deref(), resolutions.as_deref(), per_cell),
+        }) => {
+            if timing || scene.is_some() || resolutions.is_some() {
+                vepic::bench::run_bench(quick, &out, scene.as_deref(), resolutions.as_deref(), per_cell)
+            } else {
+                let exe = if in_process {
+                    Ok(None)
+                } else {
+                    std::env::current_exe()
+                        .map(Some)
+                        .context("locating the vepic binary for the bench's child runs")
+                };
+                exe.and_then(|exe| vepic::bench::run_sweep(quick, &out, scenes.as_deref(), exe.as_deref()))
+            }
+        }
+        Some(Command::BenchCase { scene, set }) => vepic::bench::sweep::run_child(&scene, &set),
         Some(Command::Stability { quick, out }) => vepic::stability::run_stability(quick, &out),
     };
     match result {

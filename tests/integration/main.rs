@@ -3,6 +3,7 @@
 //! Every bound is a measured error with a margin; each test's comment says
 //! what was measured.
 
+mod bench;
 mod cli;
 mod common;
 mod compression;

@@ -1,5 +1,7 @@
-//! `vepic bench`: wall time per step of a scene over resolutions, split into
-//! phases, next to the cost-model floor of DESIGN §4.
+//! `vepic bench`: speed against error over the benchmark scenes ([`sweep`],
+//! [`report`], [`plot`]), and the per-resolution timing of one scene, split
+//! into phases, next to the cost-model floor of DESIGN §4 (`--scene`,
+//! `--resolutions`, `--timing`).
 //!
 //! The floor of a step is the particle passes' bytes over the measured memory
 //! bandwidth plus the factorisation's flops (`Σ_j c_j²` over the factor's
@@ -15,8 +17,12 @@ use anyhow::Context;
 use crate::scene::Scene;
 use crate::stepper::{Model, PhaseTimes};
 
+pub mod plot;
+pub mod report;
+pub mod sweep;
+
 /// The shipped compression scene, the default bench subject.
-const COMPRESSION: &str = include_str!("../scenes/compression-viscous.toml");
+const COMPRESSION: &str = include_str!("../../scenes/compression-viscous.toml");
 
 /// Bytes each particle moves per step in the particle passes: the moment pass
 /// reads weight, local coordinates and material (26 B), advection reads and
@@ -135,7 +141,7 @@ pub fn time_resolution(
     })
 }
 
-/// `vepic bench`.
+/// `vepic bench --timing` (or with `--scene`/`--resolutions`): per-resolution timing of one scene.
 pub fn run_bench(
     quick: bool,
     out: &Path,
@@ -219,4 +225,68 @@ pub fn run_bench(
     std::fs::write(out.join("bench.md"), &md).with_context(|| format!("writing {}", out.join("bench.md").display()))?;
     std::io::stdout().write_all(md.as_bytes())?;
     Ok(())
+}
+
+/// `vepic bench`: the speed-against-error sweep over the benchmark scenes
+/// (all, or those named in `only`), each case in a child process of `exe`
+/// when given. Writes `bench.csv`, `bench.md`, `bench-error-vs-time.png` and
+/// one `bench-<scene>.png` per scene to `out`.
+pub fn run_sweep(quick: bool, out: &Path, only: Option<&[String]>, exe: Option<&Path>) -> anyhow::Result<()> {
+    let mut scenes = sweep::scenes();
+    if let Some(only) = only {
+        for name in only {
+            anyhow::ensure!(
+                scenes.iter().any(|s| s.name == name),
+                "no benchmark scene `{name}` (there are: {})",
+                scenes.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")
+            );
+        }
+        scenes.retain(|s| only.iter().any(|n| n == s.name));
+    }
+    eprintln!("measuring memory bandwidth and dense flop rate …");
+    let rates = machine_rates();
+    let t = Instant::now();
+    sweep_and_report(&scenes, quick, out, exe, rates)?;
+    eprintln!("sweep done in {:.1} s", t.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Runs `scenes`' sweeps and writes the report to `out`; `rates` as [`machine_rates`].
+pub fn sweep_and_report(
+    scenes: &[sweep::BenchScene],
+    quick: bool,
+    out: &Path,
+    exe: Option<&Path>,
+    rates: (f64, f64),
+) -> anyhow::Result<Vec<sweep::Run>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let machine = report::Machine {
+        cpu: report::Machine::cpu_model(),
+        threads: rayon::current_num_threads(),
+        bandwidth: rates.0,
+        flops: rates.1,
+    };
+    let runs = sweep::sweep(scenes, quick, exe)?;
+    let write = |name: &str, text: &str| {
+        let p = out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))
+    };
+    write("bench.csv", &report::csv(&runs, &machine))?;
+    let md = report::markdown(&runs, scenes, &machine, quick, exe.is_some());
+    write("bench.md", &md)?;
+    plot::plot(
+        &out.join("bench-error-vs-time.png"),
+        "vepic: error against time to solution",
+        &runs,
+    )
+    .context("plotting all scenes")?;
+    for s in scenes {
+        let rs: Vec<sweep::Run> = runs.iter().filter(|r| r.scene == s.name).cloned().collect();
+        if rs.iter().any(|r| r.result.status == "ok") {
+            plot::plot(&out.join(format!("bench-{}.png", s.name)), s.name, &rs)
+                .with_context(|| format!("plotting {}", s.name))?;
+        }
+    }
+    std::io::stdout().write_all(md.as_bytes())?;
+    Ok(runs)
 }
