@@ -251,15 +251,31 @@ pub fn markdown(runs: &[Run], scenes: &[BenchScene], machine: &Machine, quick: b
     }
 
     // The phase split of the resolution sweeps, against the cost-model floor.
+    let resolution: Vec<&Run> = runs
+        .iter()
+        .filter(|r| r.sweep == "resolution" && r.result.status == "ok")
+        .collect();
+    if !resolution.is_empty() {
+        phase_section(&mut md, &resolution, machine);
+    }
+    // Memory over the resolution sweeps (where it varies), else every run.
+    let memory: Vec<&Run> = if resolution.is_empty() {
+        runs.iter().filter(|r| r.result.status == "ok").collect()
+    } else {
+        resolution
+    };
+    memory_section(&mut md, &memory);
+    reference_section(&mut md, runs);
+    md
+}
+
+fn phase_section(md: &mut String, runs: &[&Run], machine: &Machine) {
     md.push_str(
         "\n### Phase split of the resolution sweeps (median ms per step)\n\n\
          | scene | elements | particles | equations | nnz(L) | MFLOP | particles | assembly | factor | solve | history | advect | population | **total** | floor | × floor |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    for run in runs
-        .iter()
-        .filter(|r| r.sweep == "resolution" && r.result.status == "ok")
-    {
+    for run in runs {
         let r = &run.result;
         let t = &r.times;
         let floor = machine.floor_s(run);
@@ -285,13 +301,9 @@ pub fn markdown(runs: &[Run], scenes: &[BenchScene], machine: &Machine, quick: b
             t.total / floor
         );
     }
-
-    memory_section(&mut md, runs);
-    reference_section(&mut md, runs);
-    md
 }
 
-fn memory_section(md: &mut String, runs: &[Run]) {
+fn memory_section(md: &mut String, runs: &[&Run]) {
     md.push_str(
         "\n### Memory\n\nFrom the model's arrays at the end of each run: swarm fields (position, weight, local \
          coordinates, material, element, and the history columns the scene models) per particle; velocity matrix and \
@@ -301,10 +313,7 @@ fn memory_section(md: &mut String, runs: &[Run]) {
          |---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut worst_ratio: Option<f64> = None;
-    for run in runs
-        .iter()
-        .filter(|r| r.sweep == "resolution" && r.result.status == "ok")
-    {
+    for run in runs {
         let r = &run.result;
         let ratio = r.peak_rss_bytes.map(|p| p as f64 / r.estimated_bytes as f64);
         // Small runs are dominated by the process's fixed footprint (binary,
