@@ -82,12 +82,13 @@ pub fn plot(path: &Path, title: &str, runs: &[Run]) -> anyhow::Result<()> {
         let mut sweeps: Vec<&str> = ok.iter().filter(|r| r.scene == *scene).map(|r| r.sweep).collect();
         sweeps.dedup();
         for (wi, sweep) in sweeps.iter().enumerate() {
-            let mut pts: Vec<(f64, f64)> = ok
+            // In the sweep's order of its parameter, so timing noise does
+            // not fold the curve back on itself.
+            let pts: Vec<(f64, f64)> = ok
                 .iter()
                 .filter(|r| r.scene == *scene && r.sweep == *sweep)
                 .map(|r| (r.result.time_to_solution_s, err(r)))
                 .collect();
-            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             chart
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
                 .map_err(|e| anyhow!("{e}"))?;
