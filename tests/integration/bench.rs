@@ -184,3 +184,23 @@ fn cli_sweep_measures_peak_rss_and_timing_mode_still_works() {
     assert!(csv.starts_with("resolution,"));
     assert_eq!(csv.lines().count(), 2);
 }
+
+/// Every case of every benchmark scene, quick and full, is a valid scene
+/// with the probe its error is measured on (a table entry that sets a wrong
+/// field fails here, not an hour into a full sweep).
+#[test]
+fn every_sweep_case_is_a_valid_scene() {
+    for s in sweep::scenes() {
+        for quick in [true, false] {
+            let cases = s.cases(quick);
+            assert!(!cases.is_empty(), "{}", s.name);
+            for c in cases {
+                let scene = vepic::scene::Scene::from_text(std::path::Path::new(s.name), s.text, &c.overrides)
+                    .unwrap_or_else(|e| panic!("{} {:?}: {e}", s.name, c.overrides));
+                assert!(scene.spec.time.end.is_some(), "{}", s.name);
+                let p = scene.spec.probes.iter().find(|p| p.name == s.probe);
+                assert!(p.is_some_and(|p| p.analytic.is_some()), "{}: probe {}", s.name, s.probe);
+            }
+        }
+    }
+}
