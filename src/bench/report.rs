@@ -50,9 +50,10 @@ impl Machine {
     }
 }
 
+/// A CSV field, quoted (quotes doubled) when it holds a comma, quote or newline.
 fn csv_field(s: &str) -> String {
     if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "'"))
+        format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
     } else {
         s.to_string()
     }
@@ -66,7 +67,8 @@ fn opt(v: Option<u64>) -> String {
 pub const CSV_HEADER: &str = "scene,sweep,value,nx,nz,per_cell,dt,dt_e,status,steps,model_time,error,\
 wall_per_step_ms,time_to_solution_s,setup_s,particle_pass_ms,assembly_ms,factorisation_ms,solve_ms,history_ms,\
 advection_ms,population_ms,particles,equations,matrix_nnz,factor_nnz,factor_mflop,floor_ms,ratio_to_floor,\
-swarm_bytes,system_bytes,bytes_per_particle,bytes_per_dof,estimated_bytes,peak_rss_bytes,pareto,message";
+swarm_bytes,system_bytes,bytes_per_particle,bytes_per_dof,estimated_bytes,peak_rss_bytes,baseline_rss_bytes,pareto,\
+overrides,message";
 
 /// `bench.csv`.
 pub fn csv(runs: &[Run], machine: &Machine) -> String {
@@ -85,7 +87,7 @@ pub fn csv(runs: &[Run], machine: &Machine) -> String {
         };
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{:e},{:e},{},{},{:e},{:e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.3},{:.4},{:.2},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{:e},{:e},{},{},{:e},{:e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.3},{:.4},{:.2},{},{},{},{},{},{},{},{},{},{}",
             run.scene,
             csv_field(run.sweep),
             run.value,
@@ -121,7 +123,9 @@ pub fn csv(runs: &[Run], machine: &Machine) -> String {
             per(r.system_bytes, r.equations),
             r.estimated_bytes,
             opt(r.peak_rss_bytes),
+            opt(r.baseline_rss_bytes),
             run.pareto,
+            csv_field(&run.overrides.join(" ")),
             csv_field(&r.message)
         );
     }
@@ -307,10 +311,10 @@ fn memory_section(md: &mut String, runs: &[&Run]) {
     md.push_str(
         "\n### Memory\n\nFrom the model's arrays at the end of each run: swarm fields (position, weight, local \
          coordinates, material, element, and the history columns the scene models) per particle; velocity matrix and \
-         Cholesky factor (f64 value + usize row index per non-zero) per equation. Peak RSS is the run's own process; \
-         the estimate is `scene::estimated_memory`.\n\n\
-         | scene | mesh | particles | B/particle | equations | B/equation | arrays MiB | estimate MiB | peak RSS MiB | RSS / estimate |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+         Cholesky factor (f64 value + usize row index per non-zero) per equation. Peak RSS is the run's own process \
+         (VmHWM; baseline: its VmRSS before reading the scene); the estimate is `scene::estimated_memory`.\n\n\
+         | scene | mesh | particles | B/particle | equations | B/equation | arrays MiB | estimate MiB | peak RSS MiB | baseline MiB | RSS / estimate |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut worst_ratio: Option<f64> = None;
     for run in runs {
@@ -325,7 +329,7 @@ fn memory_section(md: &mut String, runs: &[&Run]) {
         }
         let _ = writeln!(
             md,
-            "| {} | {}×{} | {} | {:.1} | {} | {:.1} | {} | {} | {} | {} |",
+            "| {} | {}×{} | {} | {:.1} | {} | {:.1} | {} | {} | {} | {} | {} |",
             run.scene,
             r.nx,
             r.nz,
@@ -336,6 +340,7 @@ fn memory_section(md: &mut String, runs: &[&Run]) {
             mib((r.swarm_bytes + r.system_bytes) as f64),
             mib(r.estimated_bytes as f64),
             r.peak_rss_bytes.map_or(String::new(), |b| mib(b as f64)),
+            r.baseline_rss_bytes.map_or(String::new(), |b| mib(b as f64)),
             ratio.map_or(String::new(), |q| format!("{q:.2}"))
         );
     }

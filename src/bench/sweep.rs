@@ -319,6 +319,9 @@ pub struct CaseResult {
     pub estimated_bytes: u64,
     /// The child process's peak resident memory (VmHWM), when run in one.
     pub peak_rss_bytes: Option<u64>,
+    /// The child's resident memory before the scene was read (binary, thread
+    /// pool): the part of the peak that is not the model's.
+    pub baseline_rss_bytes: Option<u64>,
 }
 
 /// Bytes held by the swarm's arrays, from their lengths.
@@ -450,6 +453,7 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
         system_bytes: (matrix_nnz + factor_nnz) * 16,
         estimated_bytes: estimated_memory(nx as u64, nz as u64, per_cell as u64),
         peak_rss_bytes: None,
+        baseline_rss_bytes: None,
     })
 }
 
@@ -500,6 +504,9 @@ impl CaseResult {
         ];
         if let Some(p) = self.peak_rss_bytes {
             f.push(("peak_rss_bytes", p.to_string()));
+        }
+        if let Some(p) = self.baseline_rss_bytes {
+            f.push(("baseline_rss_bytes", p.to_string()));
         }
         f.push(("message", self.message.replace(['\t', '\n'], " ")));
         let mut s = String::from(WIRE);
@@ -556,6 +563,7 @@ impl CaseResult {
             system_bytes: int("system_bytes")?,
             estimated_bytes: int("estimated_bytes")? as u64,
             peak_rss_bytes: map.get("peak_rss_bytes").and_then(|v| v.parse().ok()),
+            baseline_rss_bytes: map.get("baseline_rss_bytes").and_then(|v| v.parse().ok()),
         })
     }
 }
@@ -568,8 +576,12 @@ pub fn run_child(scene: &str, overrides: &[String]) -> anyhow::Result<()> {
         .iter()
         .find(|s| s.name == scene)
         .with_context(|| format!("no benchmark scene `{scene}`"))?;
+    // Start the thread pool first, so the baseline includes its stacks.
+    rayon::current_num_threads();
+    let baseline = proc_status_bytes("VmRSS:");
     let mut r = run_case(s, overrides);
     r.peak_rss_bytes = proc_status_bytes("VmHWM:");
+    r.baseline_rss_bytes = baseline;
     println!("{}", r.to_wire());
     Ok(())
 }

@@ -100,6 +100,7 @@ fn tiny_sweep_writes_csv_md_and_png_with_finite_errors() {
         "bytes_per_dof",
         "peak_rss_bytes",
         "pareto",
+        "overrides",
     ] {
         assert!(header.contains(&col), "missing column {col}");
     }
@@ -155,13 +156,16 @@ fn cli_sweep_measures_peak_rss_and_timing_mode_still_works() {
     let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let k = header.iter().position(|&c| c == "peak_rss_bytes").unwrap();
+    assert_eq!(header[k + 1], "baseline_rss_bytes");
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert!(rows.len() >= 3);
     for row in rows {
         // The sweep label has a comma and is quoted: count from the end.
         let f: Vec<&str> = row.rsplitn(header.len() - k + 1, ',').collect();
         let rss: u64 = f[header.len() - k - 1].parse().unwrap_or(0);
+        let base: u64 = f[header.len() - k - 2].parse().unwrap_or(0);
         assert!(rss > 1 << 20, "peak RSS {rss} in {row}");
+        assert!(base > 0 && base <= rss, "baseline {base}, peak {rss} in {row}");
     }
 
     let o = Command::new(env!("CARGO_BIN_EXE_vepic"))
