@@ -37,8 +37,9 @@ fn colour(k: usize) -> RGBColor {
     C[k % C.len()]
 }
 
-/// Draws `runs` (successful ones) to a PNG at `path`: colour per scene,
-/// marker per sweep, Pareto front of each scene in black.
+/// Draws `runs` (successful ones) to a PNG at `path`: colour per scene (per
+/// sweep when there is one scene), marker per sweep, Pareto front of each
+/// scene in black.
 pub fn plot(path: &Path, title: &str, runs: &[Run]) -> anyhow::Result<()> {
     register_font();
     let ok: Vec<&Run> = runs
@@ -78,10 +79,12 @@ pub fn plot(path: &Path, title: &str, runs: &[Run]) -> anyhow::Result<()> {
     let mut scenes: Vec<&str> = ok.iter().map(|r| r.scene).collect();
     scenes.dedup();
     for (si, scene) in scenes.iter().enumerate() {
-        let c = colour(si);
+        let one_scene = scenes.len() == 1;
         let mut sweeps: Vec<&str> = ok.iter().filter(|r| r.scene == *scene).map(|r| r.sweep).collect();
         sweeps.dedup();
         for (wi, sweep) in sweeps.iter().enumerate() {
+            // Colour per scene; on a one-scene plot, per sweep.
+            let c = colour(if one_scene { wi } else { si });
             // In the sweep's order of its parameter, so timing noise does
             // not fold the curve back on itself.
             let pts: Vec<(f64, f64)> = ok

@@ -191,7 +191,9 @@ pub fn scenes() -> Vec<BenchScene> {
                     "mesh.nz=16".into(),
                     "particles.per_cell=20".into(),
                     "elasticity.dt_e=0.1".into(),
-                    "time.dt_max=0.0333333333333333".into(),
+                    // Written as the dt_e sweep writes dt_e/3, so the base
+                    // point is the same case in every sweep.
+                    format!("time.dt_max={:e}", 0.1 / 3.0),
                     "time.end=2.0".into(),
                 ]
             },
@@ -625,19 +627,25 @@ pub struct Run {
     pub pareto: bool,
 }
 
-/// Indices of the points not dominated in (time, error): no other point is at
-/// most as slow and at most as wrong, and better in one. Non-finite points
-/// are never on the front and dominate nothing.
+/// Errors within this relative distance count as equal in the Pareto test:
+/// the same case reached through two sweeps (dt = 0.1/3 written to 15 or 16
+/// digits) differs at 1e-9, and should not make the slower copy "better".
+pub const ERROR_TIE: f64 = 1e-6;
+
+/// Which points are not dominated in (time, error): no other point is at
+/// most as slow and at most as wrong (errors within [`ERROR_TIE`] are
+/// equal), and better in one. Non-finite points are never on the front and
+/// dominate nothing.
 pub fn pareto_front(points: &[(f64, f64)]) -> Vec<bool> {
     let finite = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let dominates = |q: &(f64, f64), p: &(f64, f64)| {
+        let no_worse = q.1 <= p.1 * (1.0 + ERROR_TIE);
+        let better = q.1 < p.1 * (1.0 - ERROR_TIE);
+        q.0 <= p.0 && no_worse && (q.0 < p.0 || better)
+    };
     points
         .iter()
-        .map(|p| {
-            finite(p)
-                && !points
-                    .iter()
-                    .any(|q| finite(q) && q.0 <= p.0 && q.1 <= p.1 && (q.0 < p.0 || q.1 < p.1))
-        })
+        .map(|p| finite(p) && !points.iter().any(|q| finite(q) && dominates(q, p)))
         .collect()
 }
 

@@ -37,18 +37,19 @@ fn tiny_scene() -> BenchScene {
 #[test]
 fn pareto_front_of_a_constructed_example() {
     let pts = [
-        (1.0, 0.5),      // fastest of its error: on the front
-        (2.0, 0.1),      // on the front
-        (3.0, 0.2),      // slower and worse than (2, 0.1)
-        (0.5, 1.0),      // the fastest: on the front
-        (2.0, 0.1),      // a tie with an equal point dominates neither
-        (f64::NAN, 0.0), // a failed run: never on the front, dominates nothing
-        (4.0, 0.1),      // as accurate as (2, 0.1) but slower
-        (5.0, 0.01),     // the most accurate: on the front
+        (1.0, 0.5),          // fastest of its error: on the front
+        (2.0, 0.1),          // on the front
+        (3.0, 0.2),          // slower and worse than (2, 0.1)
+        (0.5, 1.0),          // the fastest: on the front
+        (2.0, 0.1),          // a tie with an equal point dominates neither
+        (f64::NAN, 0.0),     // a failed run: never on the front, dominates nothing
+        (4.0, 0.1),          // as accurate as (2, 0.1) but slower
+        (5.0, 0.01),         // the most accurate: on the front
+        (6.0, 0.0099999999), // slower, and better only by round-off
     ];
     assert_eq!(
         pareto_front(&pts),
-        vec![true, true, false, true, true, false, false, true]
+        vec![true, true, false, true, true, false, false, true, false]
     );
 }
 
