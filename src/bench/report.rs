@@ -190,6 +190,7 @@ pub fn markdown(runs: &[Run], scenes: &[BenchScene], machine: &Machine, quick: b
             match s.norm {
                 Norm::Pointwise => "pointwise",
                 Norm::Peak => "peak",
+                Norm::Final => "final",
             },
             first.result.model_time,
             {

@@ -34,6 +34,9 @@ pub enum Norm {
     /// (stress build-up, Maxwell shear loading from rest), where the pointwise
     /// ratio would be dominated by the first steps.
     Peak,
+    /// `|v − a| / |a|` at the last step: for a steady state the run relaxes
+    /// towards (plate flexure), whose transient the analytic value is not.
+    Final,
 }
 
 /// One swept parameter of a scene: its values (quick, full) and the overrides
@@ -155,10 +158,39 @@ fn compression(name: &'static str, text: &'static str, top: f64, elastic: bool) 
     }
 }
 
-/// The benchmark scenes. One entry per scene; the plate-flexure scene, when
-/// it lands, is one more `BenchScene` here.
+/// The benchmark scenes, one entry each.
 pub fn scenes() -> Vec<BenchScene> {
     vec![
+        BenchScene {
+            name: "plate-flexure",
+            text: include_str!("../../scenes/plate-flexure.toml"),
+            probe: "w_load",
+            norm: Norm::Final,
+            // Steady by t ≈ 3 at dt = 0.2; quick: to t = 3 on a coarser mesh.
+            base: |quick| {
+                if quick {
+                    vec!["mesh.nx=80".into(), "mesh.nz=14".into(), "time.end=3.0".into()]
+                } else {
+                    vec!["time.end=6.0".into()]
+                }
+            },
+            sweeps: vec![
+                Sweep {
+                    label: "resolution (elements through the plate)",
+                    quick: &[4.0, 6.0],
+                    full: &[2.0, 4.0, 6.0, 8.0, 12.0],
+                    // nz = 3.5 k (the box is 3.5 plate thicknesses high),
+                    // nx = 20 k: elements 0.2/k high, 1.5 times as wide.
+                    set: |k| vec![format!("mesh.nz={}", 3.5 * k), format!("mesh.nx={}", 20.0 * k)],
+                },
+                Sweep {
+                    label: "dt (= dt_e)",
+                    quick: &[0.2, 1.0],
+                    full: &[0.1, 0.2, 0.5, 1.0, 2.0],
+                    set: |v| vec![format!("time.dt_max={v:e}"), format!("elasticity.dt_e={v:e}")],
+                },
+            ],
+        },
         compression(
             "compression-viscous",
             include_str!("../../scenes/compression-viscous.toml"),
@@ -400,6 +432,7 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
     let mut samples = Vec::new();
     let mut dts = Vec::new();
     let (mut worst_abs, mut worst_rel, mut peak) = (0.0f64, 0.0f64, 0.0f64);
+    let mut last_rel = f64::NAN;
     while !model.finished() {
         anyhow::ensure!(model.step_count < MAX_STEPS, "more than {MAX_STEPS} steps");
         let r = model.step().with_context(|| format!("running {}", scene.name))?;
@@ -412,6 +445,7 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
             worst_abs = worst_abs.max(e);
             if a != 0.0 {
                 worst_rel = worst_rel.max(e / a.abs());
+                last_rel = e / a.abs();
             }
             peak = peak.max(a.abs());
         }
@@ -426,6 +460,7 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
             Norm::Pointwise => worst_rel,
             Norm::Peak if peak > 0.0 => worst_abs / peak,
             Norm::Peak => f64::NAN,
+            Norm::Final => last_rel,
         }
     };
     let timed = if samples.len() > 2 { &samples[1..] } else { &samples[..] };
