@@ -421,3 +421,92 @@ fn update_viscoelastic(
         });
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::{Material, YieldLaw};
+    use crate::stokes::{ElementCoefficients, element_stiffness};
+
+    /// The element residual `R(u) = K(λ(u)) u` of one element whose
+    /// particles all yield, and the element matrix plus the Newton tangent.
+    fn residual_and_jacobian(u: &[f64; 8]) -> ([f64; 8], [f64; 64], [f64; 64]) {
+        let mesh = Mesh::uniform(1, 1, [0.0, 1.0], [0.0, 1.0], false);
+        let mut swarm = Swarm::regular(&mesh, 16, 0.3, 7);
+        swarm.compute_weights(&mesh);
+        swarm.history.plastic_strain = vec![0.0; swarm.len()];
+        swarm.history.plastic_fraction = vec![0.0; swarm.len()];
+        let mut m = Material::viscous("m", 0.0, 1.0);
+        m.yield_law = Some(YieldLaw {
+            cohesion: 0.1,
+            friction_angle: 0.0,
+            softening: None,
+        });
+        let table = MaterialTable::viscous(&[m.clone()]);
+        let plasticity = Plasticity {
+            laws: vec![m.yield_law.clone()],
+            // Small: the tangent keeps the floor along n on purpose (with 1e-6
+            // the difference is 4 η_floor g gᵀ, 1.5e-5 of R here).
+            viscosity_floor: 1e-12,
+        };
+        // Nodal velocities in the mesh's field layout (nodes 0, 1, 3, 2 of
+        // the 2 × 2 node grid are the element's local 0, 1, 2, 3).
+        let nodes = mesh.element_field_nodes(0);
+        let mut velocity = vec![0.0; 8];
+        for a in 0..4 {
+            velocity[2 * nodes[a]] = u[2 * a];
+            velocity[2 * nodes[a] + 1] = u[2 * a + 1];
+        }
+        let pressure = vec![0.0];
+        let mut scale = Vec::new();
+        yield_scales(&mesh, &swarm, &table, &plasticity, &velocity, &pressure, &mut scale);
+        assert!(scale.iter().all(|&l| l < 1.0), "every particle yields");
+        let mut coeffs = ElementCoefficients::zeros(1);
+        gather_coefficients(&mesh, &swarm, &table, [0.0, 0.0], &scale, &mut coeffs);
+        let k = element_stiffness(1.0, 1.0, &coeffs.viscosity_moments[0]);
+        let mut r = [0.0; 8];
+        for i in 0..8 {
+            r[i] = (0..8).map(|j| k[8 * i + j] * u[j]).sum();
+        }
+        newton_tangent(&mesh, &swarm, &table, &plasticity, &velocity, &pressure, &mut coeffs);
+        let mut jac = k;
+        for (a, t) in jac.iter_mut().zip(&coeffs.tangent[0]) {
+            *a += t;
+        }
+        (r, k, jac)
+    }
+
+    /// A divergence-free bilinear field `v = (e x + c z, d x − e z)` on the
+    /// unit element, at local nodes (0,0), (1,0), (1,1), (0,1).
+    fn field(e: f64, c: f64, d: f64) -> [f64; 8] {
+        let mut u = [0.0; 8];
+        for (a, (x, z)) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].into_iter().enumerate() {
+            u[2 * a] = e * x + c * z;
+            u[2 * a + 1] = d * x - e * z;
+        }
+        u
+    }
+
+    /// The Newton tangent is the derivative of the yield residual: central
+    /// differences of `R` along a divergence-free direction match `J d`.
+    /// Measured: relative difference 1.9e-10 (the Picard matrix alone: 0.98).
+    #[test]
+    fn newton_tangent_is_the_derivative_of_the_residual() {
+        let u = field(0.7, 0.4, -0.9);
+        let d = field(-0.3, 0.8, 0.5);
+        let h = 1e-6;
+        let plus: [f64; 8] = std::array::from_fn(|i| u[i] + h * d[i]);
+        let minus: [f64; 8] = std::array::from_fn(|i| u[i] - h * d[i]);
+        let (rp, _, _) = residual_and_jacobian(&plus);
+        let (rm, _, _) = residual_and_jacobian(&minus);
+        let (_, k, jac) = residual_and_jacobian(&u);
+        let fd: Vec<f64> = (0..8).map(|i| (rp[i] - rm[i]) / (2.0 * h)).collect();
+        let times = |m: &[f64; 64]| -> Vec<f64> { (0..8).map(|i| (0..8).map(|j| m[8 * i + j] * d[j]).sum()).collect() };
+        let norm = fd.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let off = |p: &[f64]| fd.iter().zip(p).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt() / norm;
+        let (newton, picard) = (off(&times(&jac)), off(&times(&k)));
+        eprintln!("relative difference: Newton {newton:.2e}, Picard {picard:.2e}");
+        assert!(newton < 1e-6, "tangent off by {newton:.2e}");
+        assert!(picard > 0.1, "the check cannot tell the tangent from the Picard matrix");
+    }
+}
