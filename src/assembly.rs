@@ -160,7 +160,7 @@ fn trial_stress(mesh: &Mesh, swarm: &Swarm, table: &MaterialTable, velocity: &[f
     (
         2.0 * eta_eff * dxx + a * rxx,
         2.0 * eta_eff * dxz + a * rxz,
-        dxx.hypot(dxz),
+        (dxx * dxx + dxz * dxz).sqrt(), // not hypot: glibc's is slow and the values are far from overflow
     )
 }
 
@@ -259,7 +259,7 @@ pub fn newton_tangent(
                 if lambda >= 1.0 || eta <= floor * (1.0 + 1e-12) {
                     continue;
                 }
-                let norm = txx.hypot(txz);
+                let norm = (txx * txx + txz * txz).sqrt();
                 let (nxx, nxz) = (txx / norm, txz / norm);
                 let (xi, et) = (swarm.xi[p], swarm.eta[p]);
                 let mut g = [0.0; 8];

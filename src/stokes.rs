@@ -179,6 +179,8 @@ pub struct StokesSolver {
     pub settings: StokesSettings,
     /// Largest element velocity gradient of any solve so far.
     rate_reference: f64,
+    /// Element matrices of the last assembly (a reused buffer).
+    element_matrices: Vec<[f64; 64]>,
 }
 
 /// Error from the linear algebra.
@@ -318,6 +320,7 @@ impl StokesSolver {
             par,
             settings: StokesSettings::default(),
             rate_reference: 0.0,
+            element_matrices: Vec::new(),
         })
     }
 
@@ -386,37 +389,38 @@ impl StokesSolver {
             .unzip();
 
         // Element matrices (viscous part from particle moments plus the penalty).
-        let elements: Vec<[f64; 64]> = (0..n_el)
-            .into_par_iter()
-            .map(|e| {
-                let (hx, hz) = mesh.element_size(e);
-                let mut k = element_stiffness(hx, hz, &coeffs.viscosity_moments[e]);
-                let b = divergence_operator(hx, hz);
-                let s = kappa[e] * hx * hz;
-                for i in 0..8 {
-                    for j in 0..8 {
-                        k[8 * i + j] += s * b[i] * b[j];
-                    }
+        // The element matrices go into a buffer kept between assemblies (4 MB
+        // at 128 × 64: allocating it each Picard iteration cost page faults).
+        let mut elements = std::mem::take(&mut self.element_matrices);
+        elements.resize(n_el, [0.0; 64]);
+        elements.par_iter_mut().enumerate().for_each(|(e, out)| {
+            let (hx, hz) = mesh.element_size(e);
+            let mut k = element_stiffness(hx, hz, &coeffs.viscosity_moments[e]);
+            let b = divergence_operator(hx, hz);
+            let s = kappa[e] * hx * hz;
+            for i in 0..8 {
+                for j in 0..8 {
+                    k[8 * i + j] += s * b[i] * b[j];
                 }
-                if let Some(t) = coeffs.tangent.get(e) {
-                    for (kv, tv) in k.iter_mut().zip(t) {
-                        *kv += tv;
-                    }
+            }
+            if let Some(t) = coeffs.tangent.get(e) {
+                for (kv, tv) in k.iter_mut().zip(t) {
+                    *kv += tv;
                 }
-                if let Some(&st) = coeffs.surface_stiffness.get(e)
-                    && st > 0.0
-                {
-                    // v_z of the top-right (local 2) and top-left (local 3) nodes.
-                    let (a, b) = (5, 7);
-                    let d = st * hx / 3.0;
-                    k[8 * a + a] += d;
-                    k[8 * b + b] += d;
-                    k[8 * a + b] += 0.5 * d;
-                    k[8 * b + a] += 0.5 * d;
-                }
-                k
-            })
-            .collect();
+            }
+            if let Some(&st) = coeffs.surface_stiffness.get(e)
+                && st > 0.0
+            {
+                // v_z of the top-right (local 2) and top-left (local 3) nodes.
+                let (a, b) = (5, 7);
+                let d = st * hx / 3.0;
+                k[8 * a + a] += d;
+                k[8 * b + b] += d;
+                k[8 * a + b] += 0.5 * d;
+                k[8 * b + a] += 0.5 * d;
+            }
+            *out = k;
+        });
         self.values.iter_mut().for_each(|v| *v = 0.0);
         for (k, s) in elements.iter().zip(&self.scatter) {
             for (kv, &pos) in k.iter().zip(s.iter()) {
@@ -459,7 +463,7 @@ impl StokesSolver {
                 rhs_base[q as usize] += r;
             }
         }
-        drop(elements);
+        self.element_matrices = elements;
         Assembled { kappa, keep, rhs_base }
     }
 
