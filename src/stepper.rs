@@ -119,6 +119,10 @@ pub struct NonlinearStats {
     /// Relative residual of the last iterate.
     pub residual: f64,
     pub converged: bool,
+    /// Why the loop stopped short of its tolerances (a step accepted
+    /// without converging, in a scene without `strict_convergence`), with the
+    /// numbers; the command line and the window show it as a warning.
+    pub warning: Option<String>,
     /// Particles at yield after the step.
     pub yielding: usize,
 }
@@ -564,6 +568,7 @@ impl Model {
             if self.nonlinear.strict {
                 return Err(self.run_error(Phase::Solve, msg));
             }
+            nl.warning = Some(msg);
         }
         Ok((stats, times, nl))
     }

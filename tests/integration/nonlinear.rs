@@ -54,3 +54,19 @@ fn newton_beats_picard_on_the_spiegelman_case() {
         "picard should still get below 1e-2"
     );
 }
+
+/// A step that stops short of its tolerances is accepted with a warning that
+/// names the numbers, or stops the run with `strict_convergence`.
+#[test]
+fn unconverged_step_warns_or_stops() {
+    let o = ["solver.max_nonlinear_iterations=3", "mesh.nx=48", "mesh.nz=12"];
+    let mut model = Model::new(load("spiegelman.toml", &o).spec).expect("model");
+    let r = model.step().expect("a lenient scene accepts the step");
+    assert!(!r.nonlinear.converged);
+    let w = r.nonlinear.warning.expect("a warning");
+    assert!(w.contains("did not converge in 3 iterations"), "{w}");
+    let strict = [&o[..], &["solver.strict_convergence=true"]].concat();
+    let mut model = Model::new(load("spiegelman.toml", &strict).spec).expect("model");
+    let e = model.step().expect_err("strict stops").to_string();
+    assert!(e.contains("did not converge"), "{e}");
+}
