@@ -10,7 +10,8 @@
 //! augmented-Lagrangian iteration for incompressible materials and a sparse
 //! Cholesky factorisation whose symbolic part is computed once ([`stokes`]).
 //! Scenes are TOML files ([`scene`]); [`stepper::Model::step`] advances one
-//! time step. The library has no GUI or recorder dependency.
+//! time step. The library has no GUI dependency; the Rerun recorder
+//! ([`record`]) is behind the `rerun` feature.
 
 pub mod analytic;
 pub mod assembly;
@@ -22,6 +23,8 @@ pub mod material;
 pub mod mesh;
 pub mod output;
 pub mod probe;
+#[cfg(feature = "rerun")]
+pub mod record;
 pub mod rheology;
 pub mod scene;
 pub mod stability;

@@ -1,10 +1,13 @@
 //! The `vepic` command line.
 //!
 //! Exit status: 0 on success, 2 for bad input (the message names file, line
-//! and field), 1 for a run that failed (the message names step and phase).
+//! and field), 1 for a run that failed (the message names step and phase),
+//! 130 for a run stopped by SIGINT, SIGTERM or SIGHUP (after the step in
+//! progress, with its CSV rows and recording flushed).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -83,7 +86,66 @@ struct RunArgs {
     /// No progress bar and no summary.
     #[arg(long, short)]
     quiet: bool,
+    #[cfg(feature = "rerun")]
+    #[command(flatten)]
+    record: RecordArgs,
 }
+
+/// Rerun recording options of `run`.
+#[cfg(feature = "rerun")]
+#[derive(clap::Args)]
+struct RecordArgs {
+    /// Write a Rerun recording (.rrd, open with the rerun 0.36.3 viewer).
+    #[arg(long, value_name = "FILE.rrd")]
+    record: Option<PathBuf>,
+    /// Log particles, mesh and velocity every N steps (and at step 1);
+    /// probes and solver statistics are logged every step.
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "record")]
+    record_every: u64,
+    /// Log at most N particles (an evenly strided subset).
+    #[arg(long, value_name = "N", requires = "record")]
+    record_particles: Option<usize>,
+    /// Colour the recorded particles by this field (sqrt_j2, yield_state,
+    /// plastic_strain, material, pressure, strain_rate, speed).
+    #[arg(long, value_name = "FIELD", default_value = "sqrt_j2", requires = "record")]
+    record_colour: String,
+    /// Also record the mesh's node lines.
+    #[arg(long, requires = "record")]
+    record_grid: bool,
+}
+
+/// Set by SIGINT/SIGTERM/SIGHUP: the run loop stops after the current step.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// A run stopped by a signal (exit status 130).
+#[derive(Debug, thiserror::Error)]
+#[error("stopped by a signal after step {step} (t = {time:.6e}); the CSV and the recording hold every step up to it")]
+struct Interrupted {
+    step: u64,
+    time: f64,
+}
+
+/// Lets a signal end the run between steps, so that the outputs are
+/// complete up to the last step; a second signal exits at once.
+fn install_signal_handler() {
+    let installed = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("vepic: second signal, exiting now");
+            std::process::exit(130);
+        }
+        eprintln!("vepic: signal received, stopping after the current step");
+    });
+    if let Err(e) = installed {
+        // The run still works; it just dies on a signal like any program.
+        eprintln!("warning: cannot install the signal handler ({e}); a signal ends the run without a flush");
+    }
+}
+
+/// Where the recording goes and how.
+#[cfg(feature = "rerun")]
+type RecordPlan = Option<(PathBuf, vepic::record::RecordOptions)>;
+#[cfg(not(feature = "rerun"))]
+type RecordPlan = Option<std::convert::Infallible>;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -104,19 +166,33 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
+            if e.chain().any(|c| c.is::<Interrupted>()) {
+                return ExitCode::from(130);
+            }
             let input = e
                 .chain()
-                .any(|c| c.downcast_ref::<Error>().is_some_and(Error::is_input_error));
+                .any(|c| c.downcast_ref::<Error>().is_some_and(Error::is_input_error) || record_input_error(c));
             ExitCode::from(if input { 2 } else { 1 })
         }
     }
+}
+
+#[cfg(feature = "rerun")]
+fn record_input_error(e: &(dyn std::error::Error + 'static)) -> bool {
+    e.downcast_ref::<vepic::record::RecordError>()
+        .is_some_and(vepic::record::RecordError::is_input_error)
+}
+
+#[cfg(not(feature = "rerun"))]
+fn record_input_error(_: &(dyn std::error::Error + 'static)) -> bool {
+    false
 }
 
 fn run_default() -> anyhow::Result<()> {
     eprintln!("vepic: no command given; running the default scene (the paper's §4 viscous compression test) headless.");
     eprintln!("       `vepic --help` lists the commands.");
     let scene = Scene::from_text(Path::new("scenes/compression-viscous.toml"), DEFAULT_SCENE, &[])?;
-    run_scene(scene, None, None, None, false)
+    run_scene(scene, None, None, None, None, false)
 }
 
 fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
@@ -169,7 +245,39 @@ fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
 
 fn run(args: &RunArgs) -> anyhow::Result<()> {
     let scene = Scene::load(&args.scene, &args.set)?;
-    run_scene(scene, args.steps, args.until, args.csv.as_deref(), args.quiet)
+    let record = record_plan(args)?;
+    install_signal_handler();
+    run_scene(scene, args.steps, args.until, args.csv.as_deref(), record, args.quiet)
+}
+
+#[cfg(feature = "rerun")]
+fn record_plan(args: &RunArgs) -> anyhow::Result<RecordPlan> {
+    let r = &args.record;
+    let Some(path) = &r.record else {
+        return Ok(None);
+    };
+    let field =
+        vepic::colour::ColourField::parse(&r.record_colour).ok_or_else(|| vepic::record::RecordError::Options {
+            path: path.clone(),
+            message: format!(
+                "--record-colour: unknown field `{}` (one of {})",
+                r.record_colour,
+                vepic::colour::ColourField::ALL.map(|f| f.name()).join(", ")
+            ),
+        })?;
+    let options = vepic::record::RecordOptions {
+        every: r.record_every,
+        max_particles: r.record_particles,
+        colouring: vepic::colour::Colouring::new(field),
+        grid: r.record_grid,
+        ..Default::default()
+    };
+    Ok(Some((path.clone(), options)))
+}
+
+#[cfg(not(feature = "rerun"))]
+fn record_plan(_: &RunArgs) -> anyhow::Result<RecordPlan> {
+    Ok(None)
 }
 
 fn run_scene(
@@ -177,6 +285,7 @@ fn run_scene(
     steps: Option<u64>,
     until: Option<f64>,
     csv: Option<&Path>,
+    record: RecordPlan,
     quiet: bool,
 ) -> anyhow::Result<()> {
     for w in &scene.warnings {
@@ -215,6 +324,15 @@ fn run_scene(
         Some(p) => Some(vepic::output::CsvWriter::create(p, &model)?),
         None => None,
     };
+    // Created before the first step, so an unwritable path is bad input
+    // (exit status 2) and costs no run time.
+    #[cfg(feature = "rerun")]
+    let mut recorder = match &record {
+        Some((path, options)) => Some(vepic::record::Recorder::create(path, &scene, *options)?),
+        None => None,
+    };
+    #[cfg(not(feature = "rerun"))]
+    let _ = record;
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -229,13 +347,30 @@ fn run_scene(
     let mut errors = vec![(0.0f64, 0.0f64); model.probes.len()];
     let mut last = None;
     let t0 = std::time::Instant::now();
+    // A failed step or output ends the loop with the error kept, so the
+    // recording is closed properly before it is reported.
+    let mut failure: Option<anyhow::Error> = None;
     loop {
         if model.finished() || steps.is_some_and(|n| model.step_count >= n) {
             break;
         }
-        let r = model
-            .step()
-            .with_context(|| format!("running {}", scene.path.display()))?;
+        if STOP.load(Ordering::SeqCst) {
+            failure = Some(
+                Interrupted {
+                    step: model.step_count,
+                    time: model.time,
+                }
+                .into(),
+            );
+            break;
+        }
+        let r = match model.step() {
+            Ok(r) => r,
+            Err(e) => {
+                failure = Some(anyhow::Error::from(e).context(format!("running {}", scene.path.display())));
+                break;
+            }
+        };
         for (k, e) in errors.iter_mut().enumerate() {
             if let Some(a) = r.analytic[k] {
                 let err = (r.probes[k] - a).abs();
@@ -243,14 +378,34 @@ fn run_scene(
                 e.1 = e.1.max(if a != 0.0 { err / a.abs() } else { err });
             }
         }
-        if let Some(w) = writer.as_mut() {
-            w.write(&model, &r)?;
+        if let Some(w) = writer.as_mut()
+            && let Err(e) = w.write(&model, &r)
+        {
+            failure = Some(e.into());
+            break;
+        }
+        #[cfg(feature = "rerun")]
+        if let Some(rec) = recorder.as_mut()
+            && let Err(e) = rec.log_step(&model, &r)
+        {
+            failure = Some(e.into());
+            break;
         }
         bar.set_position(r.step);
         bar.set_message(format!("t = {:.4e} {} dt = {:.3e}", model.time, scene.time_unit, r.dt));
         last = Some(r);
     }
     bar.finish_and_clear();
+    #[cfg(feature = "rerun")]
+    if let Some(rec) = recorder {
+        let closed = rec.finish();
+        if failure.is_none() {
+            closed?;
+        }
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
     if !quiet {
         let wall = t0.elapsed().as_secs_f64();
         println!(

@@ -9,6 +9,8 @@ mod compression;
 mod elasticity;
 mod plasticity;
 mod rayleigh_taylor;
+#[cfg(feature = "rerun")]
+mod record;
 mod scene_errors;
 mod stokes_convergence;
 mod viscosity_jump;

@@ -1,0 +1,381 @@
+//! Rerun recordings (`run --record`), read back with the Python `rerun-sdk`
+//! 0.36.3 (`rerun.experimental.RrdReader`), the reader that ships with the
+//! viewer version the README names. `.ci/run` installs it; without it these
+//! tests fail and say how to install it.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::common::scene_path;
+
+fn vepic() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vepic"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vepic-record-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// Prints one line per logged row: entity path, step (or `static`), then
+/// `key=value` fields for what the row holds.
+const READER: &str = r#"
+import sys
+import rerun.experimental as rx
+reader = rx.RrdReader(sys.argv[1])
+for chunk in reader.stream():
+    batch = chunk.to_record_batch()
+    d = batch.to_pydict()
+    for i in range(chunk.num_rows):
+        step = d["step"][i] if "step" in d else None
+        fields = []
+        for name, col in d.items():
+            v = col[i]
+            if v is None:
+                continue
+            kind = name.split(":")[-1]
+            if kind == "scalars":
+                fields.append("scalar=%r" % v[0])
+            elif kind in ("positions", "vectors", "strips", "class_ids", "text", "names"):
+                fields.append("%s=%d" % (kind, len(v)))
+            if kind == "class_ids":
+                fields.append("classes=%s" % ",".join(str(c) for c in sorted(set(v))))
+        print("\t".join([chunk.entity_path, "static" if step is None else str(step)] + fields))
+print("blueprints\t%d" % len(list(reader.blueprints())))
+"#;
+
+/// A Python with `rerun` 0.36.3: `$VEPIC_PYTHON`, else `python3`, else
+/// `python`. Panics with the install command when there is none, so a
+/// machine without it fails these tests instead of skipping them.
+fn python() -> String {
+    let candidates: Vec<String> = match std::env::var("VEPIC_PYTHON") {
+        Ok(p) => vec![p],
+        Err(_) => vec!["python3".into(), "python".into()],
+    };
+    for py in &candidates {
+        let out = Command::new(py)
+            .args(["-c", "import rerun; print(rerun.__version__)"])
+            .output();
+        if let Ok(out) = out
+            && out.status.success()
+        {
+            let version = String::from_utf8_lossy(&out.stdout).trim().to_string();
+            assert_eq!(
+                version, "0.36.3",
+                "{py} has rerun-sdk {version}; the recordings are read with 0.36.3 (pip install rerun-sdk==0.36.3)"
+            );
+            return py.clone();
+        }
+    }
+    panic!(
+        "reading .rrd files back needs Python with rerun-sdk 0.36.3 (tried {candidates:?}): \
+         pip install rerun-sdk==0.36.3, or set VEPIC_PYTHON; .ci/run installs it"
+    );
+}
+
+/// One logged row.
+#[derive(Debug)]
+struct Row {
+    step: Option<u64>,
+    fields: BTreeMap<String, String>,
+}
+
+impl Row {
+    fn get(&self, key: &str) -> Option<&str> {
+        self.fields.get(key).map(String::as_str)
+    }
+    fn scalar(&self) -> Option<f64> {
+        self.get("scalar").map(|v| v.parse().unwrap())
+    }
+}
+
+/// The rows of a recording by entity path, and the number of blueprints.
+struct Recording {
+    entities: BTreeMap<String, Vec<Row>>,
+    blueprints: usize,
+}
+
+impl Recording {
+    fn read(path: &Path) -> Recording {
+        let out = Command::new(python()).args(["-c", READER]).arg(path).output().unwrap();
+        assert!(
+            out.status.success(),
+            "reading {} back failed: {}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut entities: BTreeMap<String, Vec<Row>> = BTreeMap::new();
+        let mut blueprints = 0;
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let mut parts = line.split('\t');
+            let entity = parts.next().unwrap().to_string();
+            let second = parts.next().unwrap();
+            if entity == "blueprints" {
+                blueprints = second.parse().unwrap();
+                continue;
+            }
+            let step = (second != "static").then(|| second.parse().unwrap());
+            let fields = parts
+                .filter_map(|f| f.split_once('='))
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect();
+            entities.entry(entity).or_default().push(Row { step, fields });
+        }
+        Recording { entities, blueprints }
+    }
+
+    fn rows(&self, entity: &str) -> &[Row] {
+        self.entities
+            .get(entity)
+            .unwrap_or_else(|| panic!("no entity {entity} in {:?}", self.entities.keys().collect::<Vec<_>>()))
+    }
+
+    /// Steps at which `entity` has a row holding `key`, in order.
+    fn steps(&self, entity: &str, key: &str) -> Vec<u64> {
+        let mut s: Vec<u64> = self
+            .rows(entity)
+            .iter()
+            .filter(|r| r.get(key).is_some())
+            .filter_map(|r| r.step)
+            .collect();
+        s.sort_unstable();
+        s
+    }
+
+    fn scalar_at(&self, entity: &str, step: u64) -> f64 {
+        self.rows(entity)
+            .iter()
+            .find(|r| r.step == Some(step) && r.scalar().is_some())
+            .and_then(Row::scalar)
+            .unwrap_or_else(|| panic!("{entity} has no value at step {step}"))
+    }
+}
+
+/// CSV rows as maps from column to value.
+fn read_csv(path: &Path) -> Vec<BTreeMap<String, f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)))
+                .collect()
+        })
+        .collect()
+}
+
+fn small_compression() -> Command {
+    let mut c = vepic();
+    c.arg("run")
+        .arg(scene_path("compression-viscous.toml"))
+        .args(["--set", "mesh.nx=8", "--set", "mesh.nz=8", "-q"]);
+    c
+}
+
+#[test]
+fn record_holds_entities_steps_and_the_csv_probe_values() {
+    let rrd = tmp("compression.rrd");
+    let csv = tmp("compression.csv");
+    let out = small_compression()
+        .args([
+            "--steps",
+            "5",
+            "--record-every",
+            "2",
+            "--record-particles",
+            "300",
+            "--record-grid",
+        ])
+        .arg("--record")
+        .arg(&rrd)
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rec = Recording::read(&rrd);
+    // Probes and solver statistics every step; spatial data at step 1 and
+    // every second step.
+    let all: Vec<u64> = (1..=5).collect();
+    for e in [
+        "/probes/vx_I/value",
+        "/probes/vx_I/analytic",
+        "/probes/p_sample/value",
+        "/solver/nonlinear/iterations",
+        "/solver/stokes/pressure_iterations",
+        "/solver/times/total",
+        "/solver/step/dt",
+    ] {
+        assert_eq!(rec.steps(e, "scalar"), all, "{e}");
+    }
+    assert_eq!(rec.steps("/model/particles", "positions"), [1, 2, 4]);
+    assert_eq!(rec.steps("/model/velocity", "vectors"), [1, 2, 4]);
+    assert_eq!(rec.steps("/model/mesh/outline", "strips"), [1, 2, 4]);
+    assert_eq!(rec.steps("/model/mesh/grid", "strips"), [1, 2, 4]);
+    // 8 × 8 elements × 16 particles = 1024 particles, stride 4 → 256 ≤ 300.
+    let particles = &rec.rows("/model/particles")[0];
+    assert_eq!(particles.get("positions"), Some("256"));
+    assert_eq!(particles.get("class_ids"), Some("256"));
+    // Static parts: the scene text, the yield classes, the series names.
+    assert!(
+        rec.rows("/scene")
+            .iter()
+            .any(|r| r.step.is_none() && r.get("text").is_some())
+    );
+    assert!(rec.entities.contains_key("/model"), "annotation context");
+    assert!(rec.rows("/probes/vx_I/value").iter().any(|r| r.get("names").is_some()));
+    assert_eq!(rec.blueprints, 1);
+    // The same numbers as the CSV of the same run (printed there to 11 digits).
+    let rows = read_csv(&csv);
+    assert_eq!(rows.len(), 5);
+    for row in &rows {
+        let step = row["step"] as u64;
+        for col in ["vx_I", "vx_I_analytic", "p_sample"] {
+            let (name, leaf) = col
+                .strip_suffix("_analytic")
+                .map_or((col, "value"), |n| (n, "analytic"));
+            let logged = rec.scalar_at(&format!("/probes/{name}/{leaf}"), step);
+            assert!(
+                (logged - row[col]).abs() <= 1e-9 * row[col].abs(),
+                "{col} at step {step}: recorded {logged}, csv {}",
+                row[col]
+            );
+        }
+        assert_eq!(rec.scalar_at("/solver/step/dt", step), row["dt"]);
+    }
+}
+
+#[test]
+fn sigterm_stops_after_a_step_and_keeps_every_step() {
+    let rrd = tmp("killed.rrd");
+    let csv = tmp("killed.csv");
+    let mut child = small_compression()
+        // Steps short enough that the run outlasts the test by far.
+        .args(["--steps", "1000000", "--set", "time.dt_max=1e-9"])
+        .arg("--record")
+        .arg(&rrd)
+        .arg("--csv")
+        .arg(&csv)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The CSV row of a step is written just before its recording: wait for
+    // a few steps, then ask the run to stop.
+    let t0 = Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 4 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the run took no steps");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended by itself");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("stopped by a signal"), "{err}");
+    // The run stopped between steps: the recording holds exactly the steps
+    // in the CSV, each complete.
+    let steps = read_csv(&csv).len() as u64;
+    assert!(steps >= 3);
+    let rec = Recording::read(&rrd);
+    let all: Vec<u64> = (1..=steps).collect();
+    assert_eq!(rec.steps("/probes/vx_I/value", "scalar"), all);
+    assert_eq!(rec.steps("/model/particles", "positions"), all);
+}
+
+#[test]
+fn failed_step_keeps_the_steps_before_it() {
+    // The closing-box run of `cli::failed_run_exits_1_…`: step 4 fails.
+    let rrd = tmp("closed.rrd");
+    let out = vepic()
+        .arg("run")
+        .arg(scene_path("compression-viscous.toml"))
+        .args([
+            "--until",
+            "2.0",
+            "--set",
+            "mesh.nx=4",
+            "--set",
+            "mesh.nz=4",
+            "--set",
+            "time.dt_max=0.3",
+            "--set",
+            "time.courant=100",
+            "-q",
+            "--record",
+        ])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("step 4"));
+    let rec = Recording::read(&rrd);
+    assert_eq!(rec.steps("/probes/vx_I/value", "scalar"), [1, 2, 3]);
+    assert_eq!(rec.steps("/model/particles", "positions"), [1, 2, 3]);
+}
+
+#[test]
+fn unwritable_record_path_is_bad_input_before_the_run() {
+    let path = tmp("no-such-folder").join("out.rrd");
+    let out = small_compression()
+        .args(["--steps", "1000000"])
+        .arg("--record")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&path.display().to_string()), "{err}");
+    let out = small_compression()
+        .args(["--steps", "1", "--record-every", "0", "--record"])
+        .arg(tmp("every0.rrd"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--record-every"));
+}
+
+/// The library API the window calls: a recording of a yielding scene has
+/// both yield classes and the window's colouring.
+#[test]
+fn recorder_api_records_yield_classes() {
+    use vepic::colour::{ColourField, Colouring};
+    use vepic::record::{RecordOptions, Recorder};
+    let scene = crate::common::load("shear-bands.toml", &["mesh.nx=32", "mesh.nz=8", "particles.per_cell=9"]);
+    let mut model = vepic::Model::new(scene.spec.clone()).unwrap();
+    let rrd = tmp("api.rrd");
+    let options = RecordOptions {
+        max_particles: Some(1000),
+        ..Default::default()
+    };
+    let mut rec = Recorder::create(&rrd, &scene, options).unwrap();
+    let mut yielded = false;
+    let mut steps = 0;
+    while !model.finished() && steps < 20 {
+        let r = model.step().unwrap();
+        yielded |= r.nonlinear.yielding > 0;
+        rec.log_step_coloured(&model, &r, &Colouring::new(ColourField::YieldState))
+            .unwrap();
+        steps += 1;
+    }
+    rec.finish().unwrap();
+    assert!(yielded, "the scene must yield for this test to mean anything");
+    let read = Recording::read(&rrd);
+    let rows = read.rows("/model/particles");
+    assert_eq!(rows.iter().filter(|r| r.get("positions").is_some()).count(), steps);
+    assert!(rows.iter().any(|r| r.get("classes") == Some("0,1")), "{rows:?}");
+    assert!(
+        rows.iter()
+            .filter_map(|r| r.get("positions"))
+            .all(|n| n.parse::<usize>().unwrap() <= 1000)
+    );
+}
