@@ -28,7 +28,9 @@ import rerun.experimental as rx
 reader = rx.RrdReader(sys.argv[1])
 for chunk in reader.stream():
     batch = chunk.to_record_batch()
-    d = batch.to_pydict()
+    # Only the columns read below (log_time, in ns, does not convert to Python).
+    wanted = ("scalars", "positions", "vectors", "strips", "class_ids", "text", "names")
+    d = {n: batch.column(n).to_pylist() for n in batch.schema.names if n == "step" or n.split(":")[-1] in wanted}
     for i in range(chunk.num_rows):
         step = d["step"][i] if "step" in d else None
         fields = []
@@ -218,10 +220,24 @@ fn record_holds_entities_steps_and_the_csv_probe_values() {
     assert_eq!(rec.steps("/model/velocity", "vectors"), [1, 2, 4]);
     assert_eq!(rec.steps("/model/mesh/outline", "strips"), [1, 2, 4]);
     assert_eq!(rec.steps("/model/mesh/grid", "strips"), [1, 2, 4]);
-    // 8 × 8 elements × 16 particles = 1024 particles, stride 4 → 256 ≤ 300.
-    let particles = &rec.rows("/model/particles")[0];
-    assert_eq!(particles.get("positions"), Some("256"));
-    assert_eq!(particles.get("class_ids"), Some("256"));
+    // An evenly strided subset of at most 300 of the step's particles
+    // (8 × 8 elements × 16 = 1024 at the start: every fourth one).
+    let rows = read_csv(&csv);
+    for step in [1, 2, 4] {
+        let n = rows[step - 1]["particles"] as usize;
+        let expected = n.div_ceil(n.div_ceil(300)).to_string();
+        let particles = rec
+            .rows("/model/particles")
+            .iter()
+            .find(|r| r.step == Some(step as u64) && r.get("positions").is_some())
+            .unwrap();
+        assert_eq!(
+            particles.get("positions"),
+            Some(expected.as_str()),
+            "step {step} of {n}"
+        );
+        assert_eq!(particles.get("class_ids"), Some(expected.as_str()));
+    }
     // Static parts: the scene text, the yield classes, the series names.
     assert!(
         rec.rows("/scene")
@@ -232,7 +248,6 @@ fn record_holds_entities_steps_and_the_csv_probe_values() {
     assert!(rec.rows("/probes/vx_I/value").iter().any(|r| r.get("names").is_some()));
     assert_eq!(rec.blueprints, 1);
     // The same numbers as the CSV of the same run (printed there to 11 digits).
-    let rows = read_csv(&csv);
     assert_eq!(rows.len(), 5);
     for row in &rows {
         let step = row["step"] as u64;
@@ -353,11 +368,8 @@ fn recorder_api_records_yield_classes() {
     let scene = crate::common::load("shear-bands.toml", &["mesh.nx=32", "mesh.nz=8", "particles.per_cell=9"]);
     let mut model = vepic::Model::new(scene.spec.clone()).unwrap();
     let rrd = tmp("api.rrd");
-    let options = RecordOptions {
-        max_particles: Some(1000),
-        ..Default::default()
-    };
-    let mut rec = Recorder::create(&rrd, &scene, options).unwrap();
+    // Every particle: a subset could miss the few that yield.
+    let mut rec = Recorder::create(&rrd, &scene, RecordOptions::default()).unwrap();
     let mut yielded = false;
     let mut steps = 0;
     while !model.finished() && steps < 20 {
@@ -373,9 +385,4 @@ fn recorder_api_records_yield_classes() {
     let rows = read.rows("/model/particles");
     assert_eq!(rows.iter().filter(|r| r.get("positions").is_some()).count(), steps);
     assert!(rows.iter().any(|r| r.get("classes") == Some("0,1")), "{rows:?}");
-    assert!(
-        rows.iter()
-            .filter_map(|r| r.get("positions"))
-            .all(|n| n.parse::<usize>().unwrap() <= 1000)
-    );
 }
