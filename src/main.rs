@@ -98,8 +98,8 @@ struct RecordArgs {
     /// Write a Rerun recording (.rrd, open with the rerun 0.36.3 viewer).
     #[arg(long, value_name = "FILE.rrd")]
     record: Option<PathBuf>,
-    /// Log particles, mesh and velocity every N steps (and at step 1);
-    /// probes and solver statistics are logged every step.
+    /// Log step 1 and every N-th step (everything: particles, mesh,
+    /// velocity, probes and solver statistics).
     #[arg(long, value_name = "N", default_value_t = 1, requires = "record")]
     record_every: u64,
     /// Log at most N particles (an evenly strided subset).

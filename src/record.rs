@@ -19,7 +19,8 @@
 //!   probes/<name>/analytic         Scalars, where the probe has an analytic value
 //!   solver/nonlinear/{iterations,residual,velocity_change,yielding}
 //!   solver/stokes/{pressure_iterations,divergence_residual}
-//!   solver/times/{particle_pass,assembly,factorisation,solve,advection,history,population,total}  (ms)
+//!   solver/times                   Scalars, one series per phase (ms): particle_pass, assembly,
+//!                                  factorisation, solve, advection, history, population, total
 //!   solver/step/{dt,max_speed,particles,added,removed}
 //! ```
 //!
@@ -53,8 +54,9 @@ const MAX_TIMELINE_SECONDS: f64 = 1e9;
 /// What a recording holds and how densely.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RecordOptions {
-    /// Log particles, mesh and velocity every `every` steps (and at step 1);
-    /// probes and solver statistics are logged every step, they are small.
+    /// Log step 1 and every `every`-th step. Everything follows it, the
+    /// scalars too: each entity of a flushed step is a chunk of about 1 kB,
+    /// so the ~25 scalar entities alone cost some 30 kB a step.
     pub every: u64,
     /// Log at most this many particles (an evenly strided subset), or all.
     pub max_particles: Option<usize>,
@@ -139,6 +141,18 @@ pub struct Recorder {
     colours: Vec<[u8; 4]>,
     classes: Vec<u16>,
 }
+
+/// Series names of `solver/times`, in the order logged.
+const PHASES: [&str; 8] = [
+    "particle_pass",
+    "assembly",
+    "factorisation",
+    "solve",
+    "advection",
+    "history",
+    "population",
+    "total",
+];
 
 /// Colours of the probe series, in turn (colorous' Tableau 10).
 fn series_colour(k: usize) -> Rgba32 {
@@ -301,6 +315,9 @@ impl Recorder {
         colouring: &Colouring,
     ) -> Result<(), RecordError> {
         let step = i64::try_from(report.step).unwrap_or(i64::MAX);
+        if !(report.step == 1 || report.step.is_multiple_of(self.options.every)) {
+            return Ok(());
+        }
         self.rec.set_time_sequence("step", step);
         self.rec.set_duration_secs("model_time", report.time / self.time_scale);
         if !self.styled {
@@ -308,11 +325,9 @@ impl Recorder {
             self.styled = true;
         }
         self.log_scalars(model, report)?;
-        if report.step == 1 || report.step.is_multiple_of(self.options.every) {
-            self.log_particles(model, colouring)?;
-            self.log_mesh(model)?;
-            self.log_velocity(model)?;
-        }
+        self.log_particles(model, colouring)?;
+        self.log_mesh(model)?;
+        self.log_velocity(model)?;
         self.flush()
     }
 
@@ -364,7 +379,12 @@ impl Recorder {
                 self.static_log(a.clone(), &line(format!("{} (analytic)", p.name), grey))?;
             }
         }
-        Ok(())
+        self.static_log(
+            "solver/times",
+            &rerun::SeriesLines::new()
+                .with_names(PHASES)
+                .with_colors((0..PHASES.len()).map(series_colour)),
+        )
     }
 
     fn scalar(&self, path: &str, value: f64) -> Result<(), RecordError> {
@@ -388,18 +408,19 @@ impl Recorder {
         self.scalar("solver/stokes/pressure_iterations", r.stokes.pressure_iterations as f64)?;
         self.scalar("solver/stokes/divergence_residual", r.stokes.divergence_residual)?;
         let t = &r.times;
-        for (name, s) in [
-            ("particle_pass", t.particle_pass),
-            ("assembly", t.assembly),
-            ("factorisation", t.factorisation),
-            ("solve", t.solve),
-            ("advection", t.advection),
-            ("history", t.history),
-            ("population", t.population),
-            ("total", t.total),
-        ] {
-            self.scalar(&format!("solver/times/{name}"), 1e3 * s)?;
-        }
+        // One entity with a series per phase: one chunk a step instead of eight.
+        let ms = [
+            t.particle_pass,
+            t.assembly,
+            t.factorisation,
+            t.solve,
+            t.advection,
+            t.history,
+            t.population,
+            t.total,
+        ]
+        .map(|s| 1e3 * s);
+        self.log("solver/times", &rerun::Scalars::new(ms))?;
         self.scalar("solver/step/dt", r.dt)?;
         self.scalar("solver/step/max_speed", r.max_speed)?;
         self.scalar("solver/step/particles", model.swarm.len() as f64)?;

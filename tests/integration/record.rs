@@ -41,6 +41,7 @@ for chunk in reader.stream():
             kind = name.split(":")[-1]
             if kind == "scalars":
                 fields.append("scalar=%r" % v[0])
+                fields.append("series=%d" % len(v))
             elif kind in ("positions", "vectors", "strips", "class_ids", "text", "names"):
                 fields.append("%s=%d" % (kind, len(v)))
             if kind == "class_ids":
@@ -202,20 +203,21 @@ fn record_holds_entities_steps_and_the_csv_probe_values() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let rec = Recording::read(&rrd);
-    // Probes and solver statistics every step; spatial data at step 1 and
-    // every second step.
-    let all: Vec<u64> = (1..=5).collect();
+    // Everything at step 1 and every second step.
+    let logged = [1, 2, 4];
     for e in [
         "/probes/vx_I/value",
         "/probes/vx_I/analytic",
         "/probes/p_sample/value",
         "/solver/nonlinear/iterations",
         "/solver/stokes/pressure_iterations",
-        "/solver/times/total",
+        "/solver/times",
         "/solver/step/dt",
     ] {
-        assert_eq!(rec.steps(e, "scalar"), all, "{e}");
+        assert_eq!(rec.steps(e, "scalar"), logged, "{e}");
     }
+    let times = rec.rows("/solver/times").iter().find(|r| r.step == Some(1)).unwrap();
+    assert_eq!(times.get("series"), Some("8"), "one series per phase");
     assert_eq!(rec.steps("/model/particles", "positions"), [1, 2, 4]);
     assert_eq!(rec.steps("/model/velocity", "vectors"), [1, 2, 4]);
     assert_eq!(rec.steps("/model/mesh/outline", "strips"), [1, 2, 4]);
@@ -249,7 +251,7 @@ fn record_holds_entities_steps_and_the_csv_probe_values() {
     assert_eq!(rec.blueprints, 1);
     // The same numbers as the CSV of the same run (printed there to 11 digits).
     assert_eq!(rows.len(), 5);
-    for row in &rows {
+    for row in rows.iter().filter(|r| logged.contains(&(r["step"] as u64))) {
         let step = row["step"] as u64;
         for col in ["vx_I", "vx_I_analytic", "p_sample"] {
             let (name, leaf) = col
