@@ -55,8 +55,8 @@ const MAX_TIMELINE_SECONDS: f64 = 1e9;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RecordOptions {
     /// Log step 1 and every `every`-th step. Everything follows it, the
-    /// scalars too: each entity of a flushed step is a chunk of about 1 kB,
-    /// so the ~25 scalar entities alone cost some 30 kB a step.
+    /// scalars too: each entity of a flushed step is a chunk of 1–1.5 kB,
+    /// so the ~20 small entities cost some 30 kB a step.
     pub every: u64,
     /// Log at most this many particles (an evenly strided subset), or all.
     pub max_particles: Option<usize>,
