@@ -31,6 +31,8 @@ for chunk in reader.stream():
     # Only the columns read below (log_time, in ns, does not convert to Python).
     wanted = ("scalars", "positions", "vectors", "strips", "class_ids", "text", "names")
     d = {n: batch.column(n).to_pylist() for n in batch.schema.names if n == "step" or n.split(":")[-1] in wanted}
+    if "model_time" in batch.schema.names:
+        d["model_time"] = batch.column("model_time").cast("int64").to_pylist()
     for i in range(chunk.num_rows):
         step = d["step"][i] if "step" in d else None
         fields = []
@@ -39,7 +41,9 @@ for chunk in reader.stream():
             if v is None:
                 continue
             kind = name.split(":")[-1]
-            if kind == "scalars":
+            if name == "model_time":
+                fields.append("model_time_ns=%d" % v)
+            elif kind == "scalars":
                 fields.append("scalar=%r" % v[0])
                 fields.append("series=%d" % len(v))
             elif kind in ("positions", "vectors", "strips", "class_ids", "text", "names"):
@@ -265,6 +269,20 @@ fn record_holds_entities_steps_and_the_csv_probe_values() {
             );
         }
         assert_eq!(rec.scalar_at("/solver/step/dt", step), row["dt"]);
+        // `model_time`: one second of the timeline per scene time unit.
+        let ns: f64 = rec
+            .rows("/solver/step/dt")
+            .iter()
+            .find(|r| r.step == Some(step))
+            .and_then(|r| r.get("model_time_ns"))
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(
+            (ns - 1e9 * row["time"]).abs() <= 1.0,
+            "step {step}: {ns} ns, t = {}",
+            row["time"]
+        );
     }
 }
 
