@@ -12,6 +12,8 @@ mod flexure;
 mod nonlinear;
 mod plasticity;
 mod rayleigh_taylor;
+#[cfg(feature = "rerun")]
+mod record;
 mod scene_errors;
 mod stokes_convergence;
 mod viscosity_jump;
