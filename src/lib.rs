@@ -32,3 +32,6 @@ pub mod swarm;
 pub use error::{Error, Result};
 pub use stepper::{Model, ModelSpec, StepReport};
 pub mod bench;
+/// The window (feature `gui`); nothing in the core imports it.
+#[cfg(feature = "gui")]
+pub mod gui;

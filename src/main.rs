@@ -11,7 +11,8 @@ use clap::{Parser, Subcommand};
 use vepic::scene::Scene;
 use vepic::{Error, Model};
 
-/// The default scene, shipped inside the binary.
+/// The default scene of the headless binary, shipped inside it.
+#[cfg(not(feature = "gui"))]
 const DEFAULT_SCENE: &str = include_str!("../scenes/compression-viscous.toml");
 
 #[derive(Parser)]
@@ -27,6 +28,15 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Open the window (the default without a command when built with feature `gui`).
+    #[cfg(feature = "gui")]
+    Gui {
+        /// Scene file (default: the last one opened, else subduction initiation).
+        scene: Option<PathBuf>,
+        /// Override a scene field by its dotted path, e.g. `--set mesh.nx=32`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Run a scene headless.
     Run(RunArgs),
     /// Validate a scene and print what it will model.
@@ -89,6 +99,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         None => run_default(),
+        #[cfg(feature = "gui")]
+        Some(Command::Gui { scene, set }) => vepic::gui::run(vepic::gui::Startup { scene, overrides: set }, None),
         Some(Command::Run(args)) => run(&args),
         Some(Command::Check { scene, set }) => check(&scene, &set),
         Some(Command::Bench {
@@ -112,6 +124,14 @@ fn main() -> ExitCode {
     }
 }
 
+/// Without a command: the window, in builds with it.
+#[cfg(feature = "gui")]
+fn run_default() -> anyhow::Result<()> {
+    vepic::gui::run(vepic::gui::Startup::default(), None)
+}
+
+/// Without a command and without the window: the default scene headless.
+#[cfg(not(feature = "gui"))]
 fn run_default() -> anyhow::Result<()> {
     eprintln!("vepic: no command given; running the default scene (the paper's §4 viscous compression test) headless.");
     eprintln!("       `vepic --help` lists the commands.");

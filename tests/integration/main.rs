@@ -7,6 +7,8 @@ mod cli;
 mod common;
 mod compression;
 mod elasticity;
+#[cfg(feature = "gui")]
+mod gui;
 mod plasticity;
 mod rayleigh_taylor;
 mod scene_errors;

@@ -1,0 +1,73 @@
+//! The interactive window (feature `gui`): eframe + egui on wgpu.
+//!
+//! The stepper runs on a worker thread ([`worker`]); after every batch of
+//! steps it publishes an immutable [`worker::Frame`] (particle positions and
+//! colours packed for the GPU, the last step report, probe history) behind a
+//! mutex, and the UI only clones the `Arc` of the latest one, so no frame
+//! ever waits on a solve. The UI talks back through a command channel
+//! (play, step, parameter changes, scene loads). Particles are drawn by one
+//! instanced draw call in an egui-wgpu paint callback ([`particles`]).
+//!
+//! The core library never imports this module.
+
+pub mod app;
+pub mod controls;
+pub mod particles;
+pub mod plots;
+pub mod settings;
+pub mod view;
+pub mod worker;
+
+use std::path::{Path, PathBuf};
+
+pub use app::VepicApp;
+
+/// A recorder of steps (the Rerun recorder implements it in builds with the
+/// `rerun` feature). It runs on the worker thread after each step.
+pub trait StepRecorder: Send {
+    fn log_step(&mut self, model: &crate::Model, report: &crate::StepReport) -> anyhow::Result<()>;
+    fn finish(self: Box<Self>) -> anyhow::Result<()>;
+}
+
+/// Opens a recorder writing to `path` for `scene`.
+pub type RecorderFactory = fn(path: &Path, scene: &crate::scene::Scene) -> anyhow::Result<Box<dyn StepRecorder>>;
+
+/// The scene the window opens when none is given (paper §6), shipped inside
+/// the binary so the window opens from any directory.
+pub const DEFAULT_SCENE_TEXT: &str = include_str!("../../scenes/subduction-initiation.toml");
+/// The name the shipped default scene goes by in messages.
+pub const DEFAULT_SCENE_NAME: &str = "scenes/subduction-initiation.toml";
+
+/// What the window starts with.
+#[derive(Clone, Debug, Default)]
+pub struct Startup {
+    /// Scene file; `None` is the last scene of the previous session, else the default.
+    pub scene: Option<PathBuf>,
+    /// `--set`-style overrides for that scene.
+    pub overrides: Vec<String>,
+}
+
+/// Opens the window and runs until it is closed.
+pub fn run(startup: Startup, recorder: Option<RecorderFactory>) -> anyhow::Result<()> {
+    let options = eframe::NativeOptions {
+        viewport: eframe::egui::ViewportBuilder::default()
+            .with_title("vepic")
+            .with_inner_size([1440.0, 900.0]),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    eframe::run_native(
+        "vepic",
+        options,
+        Box::new(move |cc| {
+            let rs = cc
+                .wgpu_render_state
+                .as_ref()
+                .ok_or_else(|| anyhow::anyhow!("eframe started without a wgpu render state"))?;
+            particles::install(rs);
+            let app = VepicApp::new(cc.egui_ctx.clone(), cc.storage, &startup, recorder)?;
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| anyhow::anyhow!("the window failed: {e}"))
+}

@@ -1,0 +1,240 @@
+//! The model view: pan and zoom, the particles, overlays, the colour bar.
+
+use std::sync::Arc;
+
+use eframe::egui::{self, Color32, Pos2, Rect, Sense, Stroke, Vec2, pos2, vec2};
+use eframe::egui_wgpu;
+
+use super::particles::ParticleCallback;
+use super::worker::Frame;
+use crate::colour::{ColourField, ColourMap, Range, YIELDING};
+
+/// World-to-screen transform: `screen = rect.center + (world − centre) · zoom`, z up.
+#[derive(Clone, Copy, Debug)]
+pub struct ViewTransform {
+    pub centre: [f64; 2],
+    /// Points per world unit.
+    pub zoom: f32,
+    /// Fit the box on the next frame (new scene, double-click).
+    pub fit: bool,
+}
+
+impl Default for ViewTransform {
+    fn default() -> Self {
+        ViewTransform {
+            centre: [0.0, 0.0],
+            zoom: 1.0,
+            fit: true,
+        }
+    }
+}
+
+impl ViewTransform {
+    fn to_screen(&self, rect: Rect, x: f64, z: f64) -> Pos2 {
+        let c = rect.center();
+        pos2(
+            c.x + ((x - self.centre[0]) as f32) * self.zoom,
+            c.y - ((z - self.centre[1]) as f32) * self.zoom,
+        )
+    }
+
+    fn to_world(&self, rect: Rect, p: Pos2) -> [f64; 2] {
+        let c = rect.center();
+        [
+            self.centre[0] + ((p.x - c.x) / self.zoom) as f64,
+            self.centre[1] - ((p.y - c.y) / self.zoom) as f64,
+        ]
+    }
+
+    fn fit_box(&mut self, rect: Rect, x: [f64; 2], z: [f64; 2]) {
+        let (w, h) = ((x[1] - x[0]).max(1e-300), (z[1] - z[0]).max(1e-300));
+        self.centre = [0.5 * (x[0] + x[1]), 0.5 * (z[0] + z[1])];
+        self.zoom = (0.94 * (rect.width() as f64 / w).min(rect.height() as f64 / h)) as f32;
+        self.fit = false;
+    }
+}
+
+/// What the view draws besides the particles.
+#[derive(Clone, Copy, Debug)]
+pub struct Overlays {
+    pub mesh: bool,
+    pub arrows: bool,
+    pub point_scale: f32,
+}
+
+/// Draws the view into the rest of `ui`; returns its rectangle (for screenshots).
+pub fn show(ui: &mut egui::Ui, frame: &Arc<Frame>, view: &mut ViewTransform, overlays: Overlays) -> Rect {
+    let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
+    let (x0, x1) = (
+        frame.mesh_xs.first().copied().unwrap_or(0.0),
+        frame.mesh_xs.last().copied().unwrap_or(1.0),
+    );
+    let (z0, z1) = (
+        frame.mesh_zs.first().copied().unwrap_or(0.0),
+        frame.mesh_zs.last().copied().unwrap_or(1.0),
+    );
+    if view.fit || response.double_clicked() || !view.zoom.is_finite() || view.zoom <= 0.0 {
+        view.fit_box(rect, [x0, x1], [z0, z1]);
+    }
+    if response.dragged() {
+        let d = response.drag_delta();
+        view.centre[0] -= (d.x / view.zoom) as f64;
+        view.centre[1] += (d.y / view.zoom) as f64;
+    }
+    if response.hovered() {
+        let (scroll, pinch, pointer) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta(), i.pointer.hover_pos()));
+        let factor = pinch * (scroll / 200.0).exp();
+        if factor != 1.0
+            && let Some(p) = pointer
+        {
+            // Zoom about the pointer: the world point under it stays put.
+            let before = view.to_world(rect, p);
+            view.zoom = (view.zoom * factor).clamp(1e-12, 1e12);
+            let after = view.to_world(rect, p);
+            view.centre[0] += before[0] - after[0];
+            view.centre[1] += before[1] - after[1];
+        }
+    }
+
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, Color32::from_gray(18));
+    // Box outline under the particles.
+    let b = Rect::from_two_pos(view.to_screen(rect, x0, z0), view.to_screen(rect, x1, z1));
+    painter.rect_filled(b, 0.0, Color32::from_gray(40));
+
+    // Quad side: the mean particle spacing, never under one pixel.
+    let n = frame.instances.len().max(1) as f64;
+    let spacing = ((x1 - x0) * (z1 - z0) / n).max(0.0).sqrt() as f32;
+    let ppp = ui.ctx().pixels_per_point();
+    let point_size = (spacing * view.zoom * overlays.point_scale).max(1.0 / ppp);
+    painter.add(egui_wgpu::Callback::new_paint_callback(
+        rect,
+        ParticleCallback {
+            frame: frame.clone(),
+            centre: view.centre,
+            zoom: view.zoom,
+            size: [rect.width(), rect.height()],
+            point_size,
+        },
+    ));
+
+    if overlays.mesh {
+        let s = Stroke::new(0.5, Color32::from_white_alpha(70));
+        for &x in &frame.mesh_xs {
+            painter.line_segment([view.to_screen(rect, x, z0), view.to_screen(rect, x, z1)], s);
+        }
+        for &z in &frame.mesh_zs {
+            painter.line_segment([view.to_screen(rect, x0, z), view.to_screen(rect, x1, z)], s);
+        }
+    }
+    if overlays.arrows && frame.max_speed > 0.0 {
+        // The fastest node gets an arrow as long as the arrow spacing.
+        let cols = frame
+            .arrows
+            .iter()
+            .filter(|a| a[1] == frame.arrows[0][1])
+            .count()
+            .max(1);
+        let len = (x1 - x0) as f32 / cols as f32 * view.zoom;
+        let k = len / frame.max_speed as f32;
+        let s = Stroke::new(1.2, Color32::WHITE);
+        for a in &frame.arrows {
+            let p = view.to_screen(rect, a[0] as f64, a[1] as f64);
+            let v = vec2(a[2] * k, -a[3] * k);
+            if v.length() > 0.5 {
+                painter.arrow(p, v, s);
+            }
+        }
+    }
+    colour_bar(ui, rect, frame);
+    rect
+}
+
+fn fmt(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&v.abs()) {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+/// Colour bar with field name and units in the view's top-right corner.
+fn colour_bar(ui: &egui::Ui, view: Rect, frame: &Frame) {
+    let painter = ui.painter_at(view);
+    let c = &frame.colouring;
+    let font = egui::FontId::proportional(12.0);
+    let text = Color32::from_gray(230);
+    let unit = match c.field.unit() {
+        "" => String::new(),
+        u => format!(" [{u}]"),
+    };
+    let title = format!("{}{}", c.field.label(), unit);
+    let right = view.right() - 12.0;
+    let top = view.top() + 10.0;
+    painter.text(pos2(right, top), egui::Align2::RIGHT_TOP, &title, font.clone(), text);
+    if c.field == ColourField::Material || c.map == ColourMap::Categorical {
+        for (i, m) in frame.materials.iter().enumerate() {
+            let y = top + 20.0 + i as f32 * 16.0;
+            let [r, g, b] = ColourMap::Categorical.rgb(i as f64);
+            let sw = Rect::from_min_size(pos2(right - 12.0, y), vec2(12.0, 12.0));
+            painter.rect_filled(sw, 2.0, Color32::from_rgb(r, g, b));
+            painter.text(
+                pos2(right - 18.0, y),
+                egui::Align2::RIGHT_TOP,
+                &m.name,
+                font.clone(),
+                text,
+            );
+        }
+        return;
+    }
+    let bar = Rect::from_min_size(pos2(right - 16.0, top + 22.0), vec2(16.0, 200.0));
+    let steps = 64;
+    for k in 0..steps {
+        let t = 1.0 - (k as f64 + 0.5) / steps as f64;
+        let [r, g, b] = c.map.rgb(t);
+        let h = bar.height() / steps as f32;
+        painter.rect_filled(
+            Rect::from_min_size(pos2(bar.left(), bar.top() + k as f32 * h), vec2(bar.width(), h + 0.5)),
+            0.0,
+            Color32::from_rgb(r, g, b),
+        );
+    }
+    painter.rect_stroke(bar, 0.0, Stroke::new(1.0, text), egui::StrokeKind::Outside);
+    let r: Range = frame.range;
+    let mid = if r.log && r.min > 0.0 {
+        (r.min * r.max).sqrt()
+    } else {
+        0.5 * (r.min + r.max)
+    };
+    for (v, y) in [(r.max, bar.top()), (mid, bar.center().y), (r.min, bar.bottom())] {
+        painter.text(
+            pos2(bar.left() - 6.0, y),
+            egui::Align2::RIGHT_CENTER,
+            fmt(v),
+            font.clone(),
+            text,
+        );
+    }
+    let mut foot = vec![if r.log { "log" } else { "linear" }.to_string()];
+    foot.push(if c.fixed.is_some() { "fixed" } else { "auto" }.into());
+    painter.text(
+        pos2(right, bar.bottom() + 14.0),
+        egui::Align2::RIGHT_TOP,
+        foot.join(", "),
+        font.clone(),
+        text,
+    );
+    if c.field == ColourField::YieldState {
+        let y = bar.bottom() + 32.0;
+        let [r, g, b] = YIELDING;
+        painter.rect_filled(
+            Rect::from_min_size(pos2(right - 12.0, y), Vec2::splat(12.0)),
+            2.0,
+            Color32::from_rgb(r, g, b),
+        );
+        painter.text(pos2(right - 18.0, y), egui::Align2::RIGHT_TOP, "yielding", font, text);
+    }
+}

@@ -1,0 +1,570 @@
+//! The stepper's thread: owns the [`Model`], takes [`Command`]s, publishes
+//! [`Frame`]s.
+//!
+//! The UI never touches the model. Everything it shows comes from the
+//! latest frame, which the worker replaces (one `Arc` swap under a mutex)
+//! after each batch of steps or after a command changed something; the
+//! colouring and packing of the particles happen here, off the UI thread.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+
+use super::particles::Instance;
+use super::{RecorderFactory, StepRecorder};
+use crate::colour::{ColourField, Colouring, Range};
+use crate::material::Material;
+use crate::rheology::ElasticSettings;
+use crate::scene::Scene;
+use crate::{Model, StepReport};
+
+/// What the UI asks of the worker.
+pub enum Command {
+    Play(bool),
+    /// One step now (also while playing).
+    Step,
+    /// Rebuild the model from the current scene (parameter changes are lost).
+    Reset,
+    /// Load a scene file; on failure the running scene is kept.
+    Load {
+        path: PathBuf,
+        overrides: Vec<String>,
+    },
+    /// Replace the scene with one already parsed.
+    LoadScene(Box<Scene>),
+    /// New parameters for material `index`, acting from the next step.
+    SetMaterial {
+        index: usize,
+        viscosity: f64,
+        shear_modulus: Option<f64>,
+        cohesion: Option<f64>,
+    },
+    /// Cap on the time step (`None`: Courant and elastic limits only).
+    SetDtMax(Option<f64>),
+    SetDtE(f64),
+    SetColouring(Colouring),
+    /// Steps per published frame, and a cap on steps per second (0: none).
+    SetPacing {
+        steps_per_frame: u32,
+        max_rate: f64,
+    },
+    StartRecording(PathBuf),
+    StopRecording,
+    /// Drop the message of the last failure.
+    ClearMessage,
+}
+
+/// One probe's history.
+#[derive(Clone, Debug, Default)]
+pub struct ProbeSeries {
+    pub name: String,
+    pub times: Vec<f64>,
+    pub values: Vec<f64>,
+    pub analytic: Vec<Option<f64>>,
+}
+
+impl ProbeSeries {
+    /// Largest relative error against the analytic curve so far, and the last one.
+    pub fn errors(&self) -> Option<(f64, f64)> {
+        let mut max = None::<f64>;
+        let mut last = None;
+        let scale = self
+            .analytic
+            .iter()
+            .flatten()
+            .fold(0.0_f64, |m, a| m.max(a.abs()))
+            .max(f64::MIN_POSITIVE);
+        for (v, a) in self.values.iter().zip(&self.analytic) {
+            if let Some(a) = a {
+                let e = (v - a).abs() / scale;
+                max = Some(max.map_or(e, |m| m.max(e)));
+                last = Some(e);
+            }
+        }
+        max.zip(last)
+    }
+}
+
+/// What the window shows, as the worker last published it.
+pub struct Frame {
+    /// Increases with every published frame.
+    pub generation: u64,
+    /// Increases whenever the model is rebuilt (load, reset): the UI then
+    /// re-reads parameters from [`Frame::materials`].
+    pub model_id: u64,
+    pub scene: Arc<Scene>,
+    pub step: u64,
+    pub time: f64,
+    pub report: Option<StepReport>,
+    pub playing: bool,
+    pub finished: bool,
+    /// Positions and colours of every particle, in the GPU's layout.
+    pub instances: Vec<Instance>,
+    pub range: Range,
+    pub colouring: Colouring,
+    /// Fields this scene has.
+    pub available: Vec<ColourField>,
+    /// Mesh lines (the mesh is rectilinear).
+    pub mesh_xs: Vec<f64>,
+    pub mesh_zs: Vec<f64>,
+    /// Nodal velocities, `[x, z, vx, vz]`, on a subsampled grid of nodes.
+    pub arrows: Vec<[f32; 4]>,
+    pub max_speed: f64,
+    /// The running model's materials and time control (after slider edits).
+    pub materials: Vec<Material>,
+    pub elastic: Option<ElasticSettings>,
+    pub dt_max: Option<f64>,
+    pub probes: Vec<ProbeSeries>,
+    /// The last failure (scene load, step, recorder), shown until cleared.
+    pub message: Option<String>,
+    pub recording: Option<PathBuf>,
+    /// Steps the recorder has taken.
+    pub recorded_steps: u64,
+    /// Seconds spent colouring and packing the particles for this frame.
+    pub colour_seconds: f64,
+}
+
+struct Shared {
+    latest: Mutex<Arc<Frame>>,
+    ctx: Mutex<Option<eframe::egui::Context>>,
+}
+
+/// The UI's handle on the worker thread.
+pub struct Worker {
+    tx: Sender<Command>,
+    shared: Arc<Shared>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl Worker {
+    /// Builds the model of `scene` (here, so that a scene that cannot be
+    /// built is an error for the caller) and starts the thread.
+    pub fn spawn(scene: Scene, colouring: Colouring, recorder: Option<RecorderFactory>) -> anyhow::Result<Worker> {
+        let model = Model::new(scene.spec.clone()).with_context(|| format!("building {}", scene.path.display()))?;
+        let mut state = State {
+            scene: Arc::new(scene),
+            model,
+            model_id: 0,
+            generation: 0,
+            playing: false,
+            colouring,
+            values: Vec::new(),
+            rgba: Vec::new(),
+            report: None,
+            probes: Vec::new(),
+            message: None,
+            broken: false,
+            steps_per_frame: 1,
+            max_rate: 0.0,
+            recorder_factory: recorder,
+            recorder: None,
+            recorded_steps: 0,
+        };
+        state.reset_probes();
+        let shared = Arc::new(Shared {
+            latest: Mutex::new(Arc::new(state.frame())),
+            ctx: Mutex::new(None),
+        });
+        let (tx, rx) = channel();
+        let sh = shared.clone();
+        let handle = std::thread::Builder::new()
+            .name("vepic-stepper".into())
+            .spawn(move || state.run(&rx, &sh))
+            .context("starting the stepper thread")?;
+        Ok(Worker {
+            tx,
+            shared,
+            handle: Some(handle),
+        })
+    }
+
+    /// The context to wake when a frame is published.
+    pub fn set_context(&self, ctx: &eframe::egui::Context) {
+        if let Ok(mut c) = self.shared.ctx.lock()
+            && c.is_none()
+        {
+            *c = Some(ctx.clone());
+        }
+    }
+
+    pub fn send(&self, cmd: Command) {
+        // A closed channel means the worker has gone; the frame says so.
+        let _ = self.tx.send(cmd);
+    }
+
+    /// The latest published frame.
+    pub fn latest(&self) -> Arc<Frame> {
+        match self.shared.latest.lock() {
+            Ok(f) => f.clone(),
+            Err(p) => p.into_inner().clone(),
+        }
+    }
+
+    /// Whether the thread is still running (it stops only when dropped,
+    /// or if it panicked outside a step).
+    pub fn alive(&self) -> bool {
+        self.handle.as_ref().is_some_and(|h| !h.is_finished())
+    }
+
+    /// Waits until the latest frame satisfies `pred` (tests, scripted runs);
+    /// `None` after `timeout`.
+    pub fn wait_for(&self, timeout: Duration, pred: impl Fn(&Frame) -> bool) -> Option<Arc<Frame>> {
+        let t0 = Instant::now();
+        loop {
+            let f = self.latest();
+            if pred(&f) {
+                return Some(f);
+            }
+            if t0.elapsed() > timeout || !self.alive() {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        // Dropping the sender ends the thread's loop; it finishes a running
+        // recording before it returns.
+        let (tx, _) = channel();
+        drop(std::mem::replace(&mut self.tx, tx));
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+struct State {
+    scene: Arc<Scene>,
+    model: Model,
+    model_id: u64,
+    generation: u64,
+    playing: bool,
+    colouring: Colouring,
+    values: Vec<f32>,
+    rgba: Vec<[u8; 4]>,
+    report: Option<StepReport>,
+    probes: Vec<ProbeSeries>,
+    message: Option<String>,
+    /// A step panicked: the model may be inconsistent until reset.
+    broken: bool,
+    steps_per_frame: u32,
+    max_rate: f64,
+    recorder_factory: Option<RecorderFactory>,
+    recorder: Option<(PathBuf, Box<dyn StepRecorder>)>,
+    recorded_steps: u64,
+}
+
+impl State {
+    fn run(mut self, rx: &Receiver<Command>, shared: &Shared) {
+        loop {
+            let mut commands = Vec::new();
+            if !self.playing {
+                match rx.recv() {
+                    Ok(c) => commands.push(c),
+                    Err(_) => break,
+                }
+            }
+            let mut closed = false;
+            loop {
+                match rx.try_recv() {
+                    Ok(c) => commands.push(c),
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => {
+                        closed = true;
+                        break;
+                    }
+                }
+            }
+            let mut dirty = !commands.is_empty();
+            for c in commands {
+                self.handle(c);
+            }
+            if closed {
+                break;
+            }
+            if self.playing {
+                let t0 = Instant::now();
+                for _ in 0..self.steps_per_frame.max(1) {
+                    if !self.playing {
+                        break;
+                    }
+                    self.step_once();
+                }
+                dirty = true;
+                if self.max_rate > 0.0 {
+                    let budget = Duration::from_secs_f64(self.steps_per_frame.max(1) as f64 / self.max_rate);
+                    if let Some(rest) = budget.checked_sub(t0.elapsed()) {
+                        std::thread::sleep(rest.min(Duration::from_secs(2)));
+                    }
+                }
+            }
+            if dirty {
+                self.publish(shared);
+            }
+        }
+        self.stop_recording();
+    }
+
+    fn handle(&mut self, cmd: Command) {
+        match cmd {
+            Command::Play(p) => {
+                self.playing = p && !self.broken;
+                if p && self.broken {
+                    self.message = Some("the model is broken by a failed step: reset it (R)".into());
+                }
+            }
+            Command::Step => {
+                if !self.broken {
+                    self.step_once();
+                }
+            }
+            Command::Reset => {
+                let scene = self.scene.clone();
+                self.replace(scene);
+            }
+            Command::Load { path, overrides } => match Scene::load(&path, &overrides) {
+                Ok(scene) => self.replace(Arc::new(scene)),
+                Err(e) => {
+                    self.message = Some(format!(
+                        "could not load the scene; the previous one keeps running.\n{e}"
+                    ))
+                }
+            },
+            Command::LoadScene(scene) => self.replace(Arc::new(*scene)),
+            Command::SetMaterial {
+                index,
+                viscosity,
+                shear_modulus,
+                cohesion,
+            } => {
+                let Some(m) = self.model.materials.get_mut(index) else {
+                    return;
+                };
+                if viscosity.is_finite() && viscosity > 0.0 {
+                    m.viscosity = viscosity;
+                }
+                // Which terms exist is fixed when the model is built (see
+                // `Model::refresh_materials`): only existing moduli change.
+                if let (Some(mu), Some(old)) = (shear_modulus, m.shear_modulus.as_mut())
+                    && mu.is_finite()
+                    && mu > 0.0
+                {
+                    *old = mu;
+                }
+                if let (Some(c), Some(law)) = (cohesion, m.yield_law.as_mut())
+                    && c.is_finite()
+                    && c >= 0.0
+                {
+                    law.cohesion = c;
+                }
+                self.model.refresh_materials();
+            }
+            Command::SetDtMax(dt) => {
+                self.model.time_control.dt_max = dt.filter(|d| d.is_finite() && *d > 0.0);
+            }
+            Command::SetDtE(dt_e) => {
+                if let Some(e) = self.model.elastic.as_mut()
+                    && dt_e.is_finite()
+                    && dt_e > 0.0
+                {
+                    e.dt_e = dt_e;
+                    self.model.refresh_materials();
+                }
+            }
+            Command::SetColouring(c) => self.colouring = c,
+            Command::SetPacing {
+                steps_per_frame,
+                max_rate,
+            } => {
+                self.steps_per_frame = steps_per_frame.clamp(1, 1000);
+                self.max_rate = if max_rate.is_finite() { max_rate.max(0.0) } else { 0.0 };
+            }
+            Command::StartRecording(path) => self.start_recording(path),
+            Command::StopRecording => self.stop_recording(),
+            Command::ClearMessage => self.message = None,
+        }
+    }
+
+    fn replace(&mut self, scene: Arc<Scene>) {
+        match Model::new(scene.spec.clone()) {
+            Ok(model) => {
+                self.stop_recording();
+                self.model = model;
+                self.scene = scene;
+                self.model_id += 1;
+                self.report = None;
+                self.broken = false;
+                self.playing = false;
+                self.message = None;
+                if !self.colouring.field.available(&self.model) {
+                    self.colouring = Colouring::new(ColourField::SqrtJ2);
+                }
+                self.reset_probes();
+            }
+            Err(e) => {
+                self.message = Some(format!(
+                    "could not build the model of {}; the previous one keeps running.\n{e}",
+                    scene.path.display()
+                ))
+            }
+        }
+    }
+
+    fn reset_probes(&mut self) {
+        self.probes = self
+            .model
+            .probes
+            .iter()
+            .map(|p| ProbeSeries {
+                name: p.name.clone(),
+                ..Default::default()
+            })
+            .collect();
+    }
+
+    fn step_once(&mut self) {
+        if self.model.finished() {
+            self.playing = false;
+            return;
+        }
+        let result = catch_unwind(AssertUnwindSafe(|| self.model.step()));
+        match result {
+            Ok(Ok(report)) => {
+                for (i, s) in self.probes.iter_mut().enumerate() {
+                    s.times.push(report.time);
+                    s.values.push(report.probes.get(i).copied().unwrap_or(f64::NAN));
+                    s.analytic.push(report.analytic.get(i).copied().flatten());
+                }
+                if let Some((path, rec)) = self.recorder.as_mut() {
+                    match rec.log_step(&self.model, &report) {
+                        Ok(()) => self.recorded_steps += 1,
+                        Err(e) => {
+                            self.message = Some(format!("recording to {} stopped: {e:#}", path.display()));
+                            self.stop_recording();
+                        }
+                    }
+                }
+                self.report = Some(report);
+            }
+            Ok(Err(e)) => {
+                self.playing = false;
+                self.message = Some(format!("the step failed; paused.\n{e}"));
+            }
+            Err(panic) => {
+                let what = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                self.playing = false;
+                self.broken = true;
+                self.message = Some(format!("the step panicked ({what}); reset the scene (R)"));
+            }
+        }
+    }
+
+    fn start_recording(&mut self, path: PathBuf) {
+        self.stop_recording();
+        let Some(factory) = self.recorder_factory else {
+            self.message = Some("this build has no recorder (cargo feature `rerun`)".into());
+            return;
+        };
+        match factory(&path, &self.scene) {
+            Ok(rec) => {
+                self.recorded_steps = 0;
+                self.recorder = Some((path, rec));
+            }
+            Err(e) => self.message = Some(format!("could not start recording to {}: {e:#}", path.display())),
+        }
+    }
+
+    fn stop_recording(&mut self) {
+        if let Some((path, rec)) = self.recorder.take()
+            && let Err(e) = rec.finish()
+        {
+            self.message = Some(format!("finishing the recording {} failed: {e:#}", path.display()));
+        }
+    }
+
+    fn publish(&mut self, shared: &Shared) {
+        let f = Arc::new(self.frame());
+        match shared.latest.lock() {
+            Ok(mut l) => *l = f,
+            Err(p) => *p.into_inner() = f,
+        }
+        if let Ok(c) = shared.ctx.lock()
+            && let Some(ctx) = c.as_ref()
+        {
+            ctx.request_repaint();
+        }
+    }
+
+    fn frame(&mut self) -> Frame {
+        self.generation += 1;
+        let t0 = Instant::now();
+        let range = self.colouring.apply(&self.model, &mut self.values, &mut self.rgba);
+        let sw = &self.model.swarm;
+        let instances: Vec<Instance> =
+            sw.x.iter()
+                .zip(&sw.z)
+                .zip(&self.rgba)
+                .map(|((&x, &z), &c)| Instance {
+                    pos: [x as f32, z as f32],
+                    colour: c,
+                })
+                .collect();
+        let colour_seconds = t0.elapsed().as_secs_f64();
+        let mesh = &self.model.mesh;
+        let v = &self.model.solution.velocity;
+        let every = |n: usize| (n / 24).max(1);
+        let (si, sj) = (every(mesh.nx), every(mesh.nz));
+        let mut arrows = Vec::new();
+        for j in (0..=mesh.nz).step_by(sj) {
+            for i in (0..=mesh.nx).step_by(si) {
+                let n = mesh.node(i, j);
+                let (x, z) = mesh.node_position(n);
+                let (vx, vz) = (
+                    v.get(2 * n).copied().unwrap_or(0.0),
+                    v.get(2 * n + 1).copied().unwrap_or(0.0),
+                );
+                arrows.push([x as f32, z as f32, vx as f32, vz as f32]);
+            }
+        }
+        Frame {
+            generation: self.generation,
+            model_id: self.model_id,
+            scene: self.scene.clone(),
+            step: self.model.step_count,
+            time: self.model.time,
+            report: self.report.clone(),
+            playing: self.playing,
+            finished: self.model.finished(),
+            instances,
+            range,
+            colouring: self.colouring,
+            available: ColourField::ALL
+                .into_iter()
+                .filter(|f| f.available(&self.model))
+                .collect(),
+            mesh_xs: mesh.xs.clone(),
+            mesh_zs: mesh.zs.clone(),
+            arrows,
+            max_speed: self.model.max_speed(),
+            materials: self.model.materials.clone(),
+            elastic: self.model.elastic,
+            dt_max: self.model.time_control.dt_max,
+            probes: self.probes.clone(),
+            message: self.message.clone(),
+            recording: self.recorder.as_ref().map(|(p, _)| p.clone()),
+            recorded_steps: self.recorded_steps,
+            colour_seconds,
+        }
+    }
+}

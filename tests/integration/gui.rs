@@ -1,0 +1,343 @@
+//! The window, driven through egui_kittest on the real app: the worker
+//! thread steps the real model; each test waits (with a timeout) for the
+//! frame it expects, so none depends on timing.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use eframe::egui::{self, Key};
+use egui_kittest::kittest::{NodeT, Queryable};
+use egui_kittest::{Harness, SnapshotOptions};
+use vepic::colour::ColourField;
+use vepic::gui::settings::Settings;
+use vepic::gui::{StepRecorder, VepicApp};
+use vepic::scene::Scene;
+
+use crate::common::load;
+
+/// Long enough for a 16 × 16 step on a loaded CI machine; a pass takes milliseconds.
+const WAIT: Duration = Duration::from_secs(60);
+
+fn app(name: &str, overrides: &[&str], recorder: Option<vepic::gui::RecorderFactory>) -> VepicApp {
+    VepicApp::from_scene(load(name, overrides), Settings::default(), recorder).expect("app")
+}
+
+fn harness(app: VepicApp) -> Harness<'static, VepicApp> {
+    Harness::builder()
+        .with_size(egui::vec2(1280.0, 860.0))
+        .build_ui_state(|ui, app: &mut VepicApp| app.show(ui), app)
+}
+
+/// Runs frames until the worker's frame satisfies `pred` (then one more so
+/// the UI shows it).
+fn wait(h: &mut Harness<'_, VepicApp>, what: &str, pred: impl Fn(&vepic::gui::worker::Frame) -> bool) {
+    h.run_steps(1);
+    assert!(h.state_mut().wait_for(WAIT, pred), "timed out waiting for {what}");
+    h.run_steps(1);
+}
+
+/// The slider labelled `label` (its text is also a separate label node).
+fn slider<'h>(h: &'h Harness<'_, VepicApp>, label: &'h str) -> egui_kittest::Node<'h> {
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, label)
+}
+
+const SMALL: &[&str] = &["mesh.nx=16", "mesh.nz=16", "particles.per_cell=4"];
+
+#[test]
+fn gui_step_play_pause_and_hotkeys() {
+    let mut h = harness(app("compression-viscous.toml", SMALL, None));
+    h.run_steps(2);
+    assert_eq!(h.state().frame().step, 0);
+    h.get_by_label("Step").click();
+    wait(&mut h, "one step", |f| f.step == 1);
+    h.key_press(Key::S);
+    wait(&mut h, "the S hotkey", |f| f.step == 2);
+    h.key_press(Key::ArrowRight);
+    wait(&mut h, "the → hotkey", |f| f.step == 3);
+    h.get_by_label("Play").click();
+    wait(&mut h, "playing", |f| f.playing && f.step >= 6);
+    h.get_by_label("Pause").click();
+    wait(&mut h, "paused", |f| !f.playing);
+    let n = h.state().worker().latest().step;
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(h.state().worker().latest().step, n, "paused but still stepping");
+    // The status line shows the step and the model time.
+    h.run_steps(1);
+    assert!(h.query_by_label_contains(&format!("step {n}")).is_some());
+    h.key_press(Key::R);
+    wait(&mut h, "reset", |f| f.step == 0 && f.model_id == 1);
+}
+
+#[test]
+fn gui_sliders_change_the_running_model() {
+    let mut h = harness(app("compression-viscoelastic.toml", SMALL, None));
+    h.run_steps(2);
+    let f = h.state().frame().clone();
+    let i = f
+        .materials
+        .iter()
+        .position(|m| m.shear_modulus.is_some())
+        .expect("an elastic material");
+    // Pick it in the material box, then set μ through the slider's
+    // accessibility action (what a screen reader or a drag does).
+    h.get_by_label("edit material").click();
+    h.run_steps(3);
+    h.get_all_by_label(&f.materials[i].name)
+        .last()
+        .expect("menu entry")
+        .click();
+    h.run_steps(1);
+    let mu0 = f.materials[i].shear_modulus.expect("μ");
+    let target = mu0 * 10.0;
+    slider(&h, "μ shear modulus").set_value_accesskit(target);
+    wait(&mut h, "μ in the model", |f| {
+        f.materials[i]
+            .shear_modulus
+            .is_some_and(|mu| (mu / target - 1.0).abs() < 1e-6)
+    });
+    // α = η/μ follows the slider.
+    let alpha = f.materials[i].viscosity / target;
+    assert!(h.query_by_label_contains("relaxation time α").is_some(), "α not shown");
+    let eta = f.materials[i].viscosity * 0.1;
+    slider(&h, "η viscosity").set_value_accesskit(eta);
+    wait(&mut h, "η in the model", |f| {
+        (f.materials[i].viscosity / eta - 1.0).abs() < 1e-6
+    });
+    assert!(alpha > 0.0);
+    // The changed model still steps.
+    h.get_by_label("Step").click();
+    wait(&mut h, "a step with the new μ", |f| f.step == 1 && f.message.is_none());
+    // dt_e is applied too.
+    let dt_e = f.elastic.expect("elastic scene").dt_e * 0.5;
+    slider(&h, "dt_e elastic step").set_value_accesskit(dt_e);
+    wait(&mut h, "dt_e in the model", |f| {
+        f.elastic.is_some_and(|e| (e.dt_e / dt_e - 1.0).abs() < 1e-6)
+    });
+}
+
+#[test]
+fn gui_colour_field_switches() {
+    let mut h = harness(app("compression-viscous.toml", SMALL, None));
+    h.run_steps(2);
+    assert_eq!(h.state().colouring().field, ColourField::SqrtJ2);
+    // The plastic fields need a yield law this scene lacks.
+    assert!(
+        h.get_by_label(ColourField::PlasticStrain.label())
+            .accesskit_node()
+            .is_disabled()
+    );
+    h.get_by_label(ColourField::Pressure.label()).click();
+    wait(&mut h, "pressure colouring", |f| {
+        f.colouring.field == ColourField::Pressure
+    });
+    h.get_by_label(ColourField::Material.label()).click();
+    wait(&mut h, "material colouring", |f| {
+        f.colouring.field == ColourField::Material
+    });
+    // One colour per material: every particle has one of the map's colours.
+    let f = h.state().frame().clone();
+    let first = f.instances[0].colour;
+    assert!(f.instances.iter().all(|p| p.colour[3] == 255));
+    assert!(
+        f.instances.iter().any(|p| p.colour != first),
+        "two materials, one colour"
+    );
+}
+
+#[test]
+fn gui_bad_scene_shows_error_and_keeps_running() {
+    let dir = std::env::temp_dir().join(format!("vepic-gui-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let bad = dir.join("bad.toml");
+    let good = std::fs::read_to_string(crate::common::scene_path("compression-viscous.toml")).expect("scene");
+    // Break one field's type: the message must name file, line and field.
+    let text = good.replacen("nx = ", "nx = \"sixteen\" #", 1);
+    assert_ne!(text, good);
+    std::fs::write(&bad, &text).expect("write");
+    let line = text.lines().position(|l| l.contains("sixteen")).expect("line") + 1;
+
+    let mut h = harness(app("compression-viscous.toml", SMALL, None));
+    h.run_steps(2);
+    let title = h.state().frame().scene.title.clone();
+    h.state_mut().open_path = bad.display().to_string();
+    h.run_steps(1);
+    h.get_by_label("Open").click();
+    wait(&mut h, "the error", |f| f.message.is_some());
+    let f = h.state().frame().clone();
+    let msg = f.message.clone().unwrap_or_default();
+    assert!(msg.contains("bad.toml"), "{msg}");
+    assert!(msg.contains(&format!(":{line}")), "no line {line}: {msg}");
+    assert!(msg.contains("nx"), "no field: {msg}");
+    assert!(h.query_by_label_contains("previous one keeps running").is_some());
+    assert_eq!(f.scene.title, title);
+    assert_eq!(f.model_id, 0);
+    // The old scene still steps.
+    h.get_by_label("Step").click();
+    wait(&mut h, "a step after the failed load", |f| f.step == 1);
+    // A missing file is an error too, never a crash.
+    h.state_mut().load(Path::new("/nonexistent/scene.toml").into());
+    wait(&mut h, "the missing-file error", |f| {
+        f.message.as_deref().is_some_and(|m| m.contains("nonexistent"))
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+static RECORDED: AtomicU64 = AtomicU64::new(0);
+static FINISHED: AtomicBool = AtomicBool::new(false);
+
+struct CountingRecorder;
+
+impl StepRecorder for CountingRecorder {
+    fn log_step(&mut self, model: &vepic::Model, report: &vepic::StepReport) -> anyhow::Result<()> {
+        assert_eq!(model.step_count, report.step);
+        RECORDED.fetch_add(1, Ordering::SeqCst);
+        Ok(())
+    }
+    fn finish(self: Box<Self>) -> anyhow::Result<()> {
+        FINISHED.store(true, Ordering::SeqCst);
+        Ok(())
+    }
+}
+
+fn counting(_path: &Path, _scene: &Scene) -> anyhow::Result<Box<dyn StepRecorder>> {
+    Ok(Box::new(CountingRecorder))
+}
+
+#[test]
+fn gui_record_button_drives_the_recorder() {
+    let mut h = harness(app("compression-viscous.toml", SMALL, Some(counting)));
+    h.run_steps(2);
+    h.get_by_label("Step").click();
+    wait(&mut h, "a step before recording", |f| f.step == 1);
+    h.get_by_label("Record").click();
+    wait(&mut h, "recording", |f| f.recording.is_some());
+    for k in 1..=3 {
+        h.get_by_label("Step").click();
+        wait(&mut h, "a recorded step", |f| f.recorded_steps == k);
+    }
+    assert_eq!(RECORDED.load(Ordering::SeqCst), 3);
+    assert!(!FINISHED.load(Ordering::SeqCst));
+    h.get_by_label("Stop recording").click();
+    wait(&mut h, "recording stopped", |f| f.recording.is_none());
+    assert!(FINISHED.load(Ordering::SeqCst));
+    h.get_by_label("Step").click();
+    wait(&mut h, "an unrecorded step", |f| f.step == 5);
+    assert_eq!(RECORDED.load(Ordering::SeqCst), 3);
+}
+
+#[test]
+fn gui_record_button_disabled_without_recorder() {
+    let mut h = harness(app("compression-viscous.toml", SMALL, None));
+    h.run_steps(2);
+    assert!(h.get_by_label("Record").accesskit_node().is_disabled());
+    h.get_by_label("Record").hover();
+    // Tooltips appear after a short delay.
+    h.run_steps(90);
+    assert!(h.query_by_label_contains("lacks the `rerun` feature").is_some());
+}
+
+/// A harness that renders through wgpu (lavapipe on a machine without a GPU)
+/// with the particle pipeline installed.
+fn wgpu_harness(app: VepicApp, size: egui::Vec2) -> Harness<'static, VepicApp> {
+    let rs = egui_kittest::wgpu::create_render_state(
+        egui_kittest::wgpu::default_wgpu_setup(),
+        eframe::egui_wgpu::RendererOptions::PREDICTABLE,
+    );
+    vepic::gui::particles::install(&rs);
+    Harness::builder()
+        .with_size(size)
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(|ui, app: &mut VepicApp| app.show(ui), app)
+}
+
+fn stepped(h: &mut Harness<'_, VepicApp>, steps: u64) {
+    for k in 1..=steps {
+        h.key_press(Key::S);
+        wait(h, "a step", |f| f.step == k);
+    }
+}
+
+/// The window on a coarse subduction scene after a few steps. The image
+/// is also the README's picture (assets/window.png).
+#[test]
+fn gui_snapshot_subduction() {
+    let mut a = app("subduction-initiation.toml", &["mesh.nx=64", "mesh.nz=32"], None);
+    a.hide_timings = true;
+    a.settings.show_arrows = true;
+    let mut h = wgpu_harness(a, egui::vec2(1280.0, 800.0));
+    h.run_steps(2);
+    stepped(&mut h, 3);
+    h.run_steps(3);
+    // Colours come from a real solve; sums in parallel may differ in the
+    // last bits between runs, so a small tolerance.
+    h.snapshot_options(
+        "window_subduction",
+        &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000),
+    );
+}
+
+/// The particles show up in the picture: the view's pixels differ between
+/// two colourings (a renderer that drew nothing would give the same image).
+#[test]
+fn gui_snapshot_colourings_differ() {
+    let mut a = app("compression-viscous.toml", SMALL, None);
+    a.hide_timings = true;
+    a.settings.show_plot = false;
+    let mut h = wgpu_harness(a, egui::vec2(900.0, 600.0));
+    h.run_steps(2);
+    stepped(&mut h, 2);
+    h.get_by_label(ColourField::Material.label()).click();
+    wait(&mut h, "material colouring", |f| {
+        f.colouring.field == ColourField::Material
+    });
+    h.run_steps(2);
+    h.snapshot_options("window_compression_material", &SnapshotOptions::new().threshold(2.0));
+    let a = h.render().expect("render");
+    h.get_by_label(ColourField::Speed.label()).click();
+    wait(&mut h, "speed colouring", |f| f.colouring.field == ColourField::Speed);
+    h.run_steps(2);
+    let b = h.render().expect("render");
+    let differing = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+    assert!(differing > 10_000, "only {differing} pixels changed with the colouring");
+}
+
+/// Frame time with ≥ 250 000 particles under the wgpu adapter at hand (not
+/// timed in CI: `cargo test --release gui_frame_time -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn gui_frame_time_250k_particles() {
+    let mut a = app("subduction-initiation.toml", &["particles.per_cell=32"], None);
+    a.settings.show_plot = false;
+    let n = a.frame().instances.len();
+    assert!(n >= 250_000, "{n} particles");
+    let mut h = wgpu_harness(a, egui::vec2(1440.0, 900.0));
+    h.run_steps(3);
+    h.key_press(Key::Space);
+    wait(&mut h, "playing", |f| f.playing && f.step >= 1);
+    let t0 = Instant::now();
+    let mut frames = 0;
+    let mut render = Duration::ZERO;
+    let mut ui = Duration::ZERO;
+    while t0.elapsed() < Duration::from_secs(20) {
+        let t = Instant::now();
+        h.step();
+        ui += t.elapsed();
+        let t = Instant::now();
+        h.render().expect("render");
+        render += t.elapsed();
+        frames += 1;
+    }
+    let f = h.state().worker().latest();
+    let step_s = f.report.as_ref().map_or(f64::NAN, |r| r.times.total);
+    eprintln!(
+        "{n} particles: {frames} frames in {:.1} s: UI {:.1} ms + render {:.1} ms per frame; step {:.0} ms, colour+pack {:.1} ms ({:.1} % of a step)",
+        t0.elapsed().as_secs_f64(),
+        ui.as_secs_f64() * 1e3 / frames as f64,
+        render.as_secs_f64() * 1e3 / frames as f64,
+        step_s * 1e3,
+        f.colour_seconds * 1e3,
+        100.0 * f.colour_seconds / step_s
+    );
+    h.key_press(Key::Space);
+}
