@@ -49,6 +49,11 @@ pub struct Startup {
 
 /// Opens the window and runs until it is closed.
 pub fn run(startup: Startup, recorder: Option<RecorderFactory>) -> anyhow::Result<()> {
+    // A scene named on the command line that cannot load is the user's
+    // input error (exit status 2), reported before any window opens.
+    if let Some(p) = &startup.scene {
+        crate::scene::Scene::load(p, &startup.overrides)?;
+    }
     let options = eframe::NativeOptions {
         viewport: eframe::egui::ViewportBuilder::default()
             .with_title("vepic")
