@@ -339,5 +339,41 @@ fn gui_frame_time_250k_particles() {
         f.colour_seconds * 1e3,
         100.0 * f.colour_seconds / step_s
     );
+    // Paused: the same frames without a solver competing for the cores.
     h.key_press(Key::Space);
+    wait(&mut h, "paused", |f| !f.playing);
+    let t0 = Instant::now();
+    let frames = 10;
+    for _ in 0..frames {
+        h.step();
+        h.render().expect("render");
+    }
+    eprintln!(
+        "paused: {:.1} ms per frame (UI + render + read-back)",
+        t0.elapsed().as_secs_f64() * 1e3 / frames as f64
+    );
+}
+
+/// The real binary opens its window under a virtual X server and keeps
+/// running (`timeout` stops it: exit status 124) without an error.
+#[test]
+fn gui_binary_runs_under_xvfb() {
+    let home = std::env::temp_dir().join(format!("vepic-gui-home-{}", std::process::id()));
+    std::fs::create_dir_all(&home).expect("temp home");
+    let out = std::process::Command::new("timeout")
+        .args(["10", "xvfb-run", "-a", "-s", "-screen 0 1280x800x24"])
+        .arg(env!("CARGO_BIN_EXE_vepic"))
+        .arg("gui")
+        .arg(crate::common::scene_path("compression-viscous.toml"))
+        .args(["--set", "mesh.nx=16", "--set", "mesh.nz=16"])
+        // Settings go to a throw-away folder, not the user's.
+        .env("XDG_DATA_HOME", &home)
+        .env("HOME", &home)
+        .output()
+        .expect("timeout and xvfb-run (apt-get install xvfb xauth)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(124), "the window exited early: {stderr}");
+    // vepic's own errors start the line with `error:` (driver chatter may not).
+    assert!(!stderr.lines().any(|l| l.starts_with("error:")), "{stderr}");
+    let _ = std::fs::remove_dir_all(&home);
 }
