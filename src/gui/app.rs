@@ -274,7 +274,8 @@ impl VepicApp {
                 .show(ui, |ui| plots::show(ui, &frame));
         }
         egui::CentralPanel::default().show(ui, |ui| {
-            if let Some(msg) = self.frame.message.clone() {
+            let dead = (!self.worker.alive()).then(|| "the stepper thread has stopped; reopen the window".to_string());
+            if let Some(msg) = dead.or_else(|| self.frame.message.clone()) {
                 egui::Frame::new()
                     .fill(egui::Color32::from_rgb(90, 20, 20))
                     .inner_margin(6.0)

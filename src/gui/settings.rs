@@ -67,3 +67,37 @@ impl Settings {
         self.fixed = c.fixed;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_round_trip_and_tolerate_old_files() {
+        let mut s = Settings {
+            show_mesh: true,
+            ..Default::default()
+        };
+        let c = Colouring {
+            field: ColourField::Pressure,
+            map: ColourMap::Magma,
+            fixed: Some((-1.0, 2.0)),
+            log: false,
+        };
+        s.set_colouring(&c);
+        let text = toml::to_string(&s).expect("serialise");
+        let back: Settings = toml::from_str(&text).expect("parse");
+        assert_eq!(back.colouring(), c);
+        assert!(back.show_mesh);
+        // A file from another version: unknown names and missing fields.
+        let old: Settings = toml::from_str("colour_field = \"no_such_field\"\nshow_arrows = true\n").expect("parse");
+        assert_eq!(old.colouring().field, ColourField::SqrtJ2);
+        assert!(old.show_arrows && !old.show_mesh);
+        // Inverted fixed limits are dropped rather than used.
+        let bad = Settings {
+            fixed: Some((3.0, 1.0)),
+            ..Default::default()
+        };
+        assert_eq!(bad.colouring().fixed, None);
+    }
+}

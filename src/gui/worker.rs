@@ -146,6 +146,12 @@ impl Worker {
     /// built is an error for the caller) and starts the thread.
     pub fn spawn(scene: Scene, colouring: Colouring, recorder: Option<RecorderFactory>) -> anyhow::Result<Worker> {
         let model = Model::new(scene.spec.clone()).with_context(|| format!("building {}", scene.path.display()))?;
+        // A remembered field this scene lacks (plastic strain without a yield law) falls back.
+        let colouring = if colouring.field.available(&model) {
+            colouring
+        } else {
+            Colouring::new(ColourField::SqrtJ2)
+        };
         let mut state = State {
             scene: Arc::new(scene),
             model,
@@ -378,7 +384,11 @@ impl State {
                     self.model.refresh_materials();
                 }
             }
-            Command::SetColouring(c) => self.colouring = c,
+            Command::SetColouring(c) => {
+                if c.field.available(&self.model) {
+                    self.colouring = c;
+                }
+            }
             Command::SetPacing {
                 steps_per_frame,
                 max_rate,
