@@ -344,3 +344,23 @@ impl eframe::App for VepicApp {
         eframe::set_value(storage, eframe::APP_KEY, &self.settings);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn screenshot_png_round_trips() {
+        let mut img = egui::ColorImage::filled([4, 3], egui::Color32::from_rgb(10, 20, 30));
+        img.pixels[5] = egui::Color32::from_rgb(200, 0, 0);
+        let path = std::env::temp_dir().join(format!("vepic-shot-{}.png", std::process::id()));
+        save_png(&img, &path).expect("save");
+        let back = image::open(&path).expect("read back").to_rgba8();
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(back.dimensions(), (4, 3));
+        assert_eq!(back.get_pixel(1, 1).0, [200, 0, 0, 255]);
+        assert_eq!(back.get_pixel(0, 0).0, [10, 20, 30, 255]);
+        // A bad path is an error, not a panic.
+        assert!(save_png(&img, Path::new("/nonexistent/dir/x.png")).is_err());
+    }
+}

@@ -39,7 +39,7 @@ impl Default for Settings {
             fixed: None,
             show_mesh: false,
             show_arrows: false,
-            point_scale: 1.0,
+            point_scale: 1.25,
             steps_per_frame: 1,
             max_rate: 0.0,
             scene: None,

@@ -221,14 +221,14 @@ fn colour_bar(ui: &egui::Ui, view: Rect, frame: &Frame) {
     let mut foot = vec![if r.log { "log" } else { "linear" }.to_string()];
     foot.push(if c.fixed.is_some() { "fixed" } else { "auto" }.into());
     painter.text(
-        pos2(right, bar.bottom() + 14.0),
+        pos2(right, bar.bottom() + 20.0),
         egui::Align2::RIGHT_TOP,
         foot.join(", "),
         font.clone(),
         text,
     );
     if c.field == ColourField::YieldState {
-        let y = bar.bottom() + 32.0;
+        let y = bar.bottom() + 38.0;
         let [r, g, b] = YIELDING;
         painter.rect_filled(
             Rect::from_min_size(pos2(right - 12.0, y), Vec2::splat(12.0)),
