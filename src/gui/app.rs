@@ -150,6 +150,15 @@ impl VepicApp {
         &self.worker
     }
 
+    /// The model view's transform and rectangle (tests of pan and zoom).
+    pub fn view_transform(&self) -> ViewTransform {
+        self.view
+    }
+
+    pub fn view_rect(&self) -> Rect {
+        self.view_rect
+    }
+
     pub fn colouring(&self) -> Colouring {
         self.colouring
     }

@@ -17,6 +17,10 @@ pub struct ViewTransform {
     pub zoom: f32,
     /// Fit the box on the next frame (new scene, double-click).
     pub fit: bool,
+    /// The user has panned or zoomed since the last fit (until then the
+    /// view follows the box as the window and panels change size).
+    pub moved: bool,
+    pub last_rect: Rect,
 }
 
 impl Default for ViewTransform {
@@ -25,6 +29,8 @@ impl Default for ViewTransform {
             centre: [0.0, 0.0],
             zoom: 1.0,
             fit: true,
+            moved: false,
+            last_rect: Rect::NOTHING,
         }
     }
 }
@@ -51,6 +57,7 @@ impl ViewTransform {
         self.centre = [0.5 * (x[0] + x[1]), 0.5 * (z[0] + z[1])];
         self.zoom = (0.94 * (rect.width() as f64 / w).min(rect.height() as f64 / h)) as f32;
         self.fit = false;
+        self.moved = false;
     }
 }
 
@@ -73,13 +80,16 @@ pub fn show(ui: &mut egui::Ui, frame: &Arc<Frame>, view: &mut ViewTransform, ove
         frame.mesh_zs.first().copied().unwrap_or(0.0),
         frame.mesh_zs.last().copied().unwrap_or(1.0),
     );
-    if view.fit || response.double_clicked() || !view.zoom.is_finite() || view.zoom <= 0.0 {
+    let resized = !view.moved && rect != view.last_rect;
+    view.last_rect = rect;
+    if view.fit || resized || response.double_clicked() || !view.zoom.is_finite() || view.zoom <= 0.0 {
         view.fit_box(rect, [x0, x1], [z0, z1]);
     }
     if response.dragged() {
         let d = response.drag_delta();
         view.centre[0] -= (d.x / view.zoom) as f64;
         view.centre[1] += (d.y / view.zoom) as f64;
+        view.moved |= d != Vec2::ZERO;
     }
     if response.hovered() {
         let (scroll, pinch, pointer) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta(), i.pointer.hover_pos()));
@@ -93,6 +103,7 @@ pub fn show(ui: &mut egui::Ui, frame: &Arc<Frame>, view: &mut ViewTransform, ove
             let after = view.to_world(rect, p);
             view.centre[0] += before[0] - after[0];
             view.centre[1] += before[1] - after[1];
+            view.moved = true;
         }
     }
 

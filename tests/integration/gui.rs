@@ -377,3 +377,59 @@ fn gui_binary_runs_under_xvfb() {
     assert!(!stderr.lines().any(|l| l.starts_with("error:")), "{stderr}");
     let _ = std::fs::remove_dir_all(&home);
 }
+
+/// Dragging the view pans it by the drag (z up), zooming keeps the world
+/// point under the pointer in place, double-click fits the box again.
+#[test]
+fn gui_view_pans_and_zooms() {
+    let mut h = harness(app("compression-viscous.toml", SMALL, None));
+    h.run_steps(3);
+    let v0 = h.state().view_transform();
+    let c = h.state().view_rect().center();
+    h.hover_at(c);
+    h.run_steps(1);
+    h.drag_at(c);
+    h.run_steps(1);
+    let to = c + egui::vec2(40.0, -20.0);
+    for k in 1..=4 {
+        h.hover_at(c + (to - c) * k as f32 / 4.0);
+        h.run_steps(1);
+    }
+    h.drop_at(to);
+    h.run_steps(1);
+    let v1 = h.state().view_transform();
+    let moved = [
+        (v0.centre[0] - v1.centre[0]) * v0.zoom as f64,
+        (v1.centre[1] - v0.centre[1]) * v0.zoom as f64,
+    ];
+    // egui starts a drag after a few points of motion, so most, not all, of it counts.
+    assert!(moved[0] > 20.0 && moved[0] <= 40.5, "x pan {moved:?}");
+    assert!(moved[1] < -10.0 && moved[1] >= -20.5, "z pan {moved:?}");
+    assert_eq!(v1.zoom, v0.zoom);
+
+    let p = c + egui::vec2(100.0, 50.0);
+    h.hover_at(p);
+    h.run_steps(1);
+    h.event(egui::Event::Zoom(2.0));
+    h.run_steps(1);
+    let v2 = h.state().view_transform();
+    assert!((v2.zoom / v1.zoom - 2.0).abs() < 1e-4, "zoom {} → {}", v1.zoom, v2.zoom);
+    // The world point under the pointer is the same before and after.
+    let world = |v: &vepic::gui::view::ViewTransform| {
+        [
+            v.centre[0] + ((p.x - c.x) / v.zoom) as f64,
+            v.centre[1] - ((p.y - c.y) / v.zoom) as f64,
+        ]
+    };
+    let (a, b) = (world(&v1), world(&v2));
+    assert!(
+        (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+        "{a:?} vs {b:?}"
+    );
+
+    h.get_by_label("Fit").click();
+    h.run_steps(2);
+    let v3 = h.state().view_transform();
+    assert_eq!(v3.zoom, v0.zoom);
+    assert_eq!(v3.centre, v0.centre);
+}
