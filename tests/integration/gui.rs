@@ -433,3 +433,64 @@ fn gui_view_pans_and_zooms() {
     assert_eq!(v3.zoom, v0.zoom);
     assert_eq!(v3.centre, v0.centre);
 }
+
+/// A step that fails (the top wall closing the box, as in the CLI test)
+/// pauses the run with its message; reset brings the scene back.
+#[test]
+fn gui_failed_step_pauses_with_message() {
+    let over = [
+        "mesh.nx=4",
+        "mesh.nz=4",
+        "time.dt_max=0.3",
+        "time.courant=100",
+        "time.end=2.0",
+    ];
+    let mut h = harness(app("compression-viscous.toml", &over, None));
+    h.run_steps(2);
+    h.get_by_label("Play").click();
+    wait(&mut h, "the failure", |f| !f.playing && f.message.is_some());
+    let f = h.state().frame().clone();
+    let msg = f.message.clone().unwrap_or_default();
+    assert!(msg.contains("the step failed; paused"), "{msg}");
+    assert!(msg.contains("step 4"), "{msg}");
+    assert_eq!(f.step, 3);
+    assert!(h.query_by_label_contains("the step failed").is_some());
+    h.key_press(Key::R);
+    wait(&mut h, "reset", |f| {
+        f.step == 0 && f.message.is_none() && f.model_id == 1
+    });
+}
+
+struct FailingRecorder(u32);
+
+impl StepRecorder for FailingRecorder {
+    fn log_step(&mut self, _: &vepic::Model, _: &vepic::StepReport) -> anyhow::Result<()> {
+        self.0 += 1;
+        anyhow::ensure!(self.0 < 2, "disk full (a test)");
+        Ok(())
+    }
+    fn finish(self: Box<Self>) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+fn failing(_path: &Path, _scene: &Scene) -> anyhow::Result<Box<dyn StepRecorder>> {
+    Ok(Box::new(FailingRecorder(0)))
+}
+
+/// A recorder that fails stops recording with a message; the run goes on.
+#[test]
+fn gui_failing_recorder_stops_with_message() {
+    let mut h = harness(app("compression-viscous.toml", SMALL, Some(failing)));
+    h.run_steps(2);
+    h.get_by_label("Record").click();
+    wait(&mut h, "recording", |f| f.recording.is_some());
+    for k in 1..=3 {
+        h.get_by_label("Step").click();
+        wait(&mut h, "a step", |f| f.step == k);
+    }
+    let f = h.state().frame().clone();
+    assert!(f.recording.is_none());
+    let msg = f.message.clone().unwrap_or_default();
+    assert!(msg.contains("stopped") && msg.contains("disk full"), "{msg}");
+}
