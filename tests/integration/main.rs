@@ -9,6 +9,8 @@ mod common;
 mod compression;
 mod elasticity;
 mod flexure;
+#[cfg(feature = "gui")]
+mod gui;
 mod nonlinear;
 mod plasticity;
 mod rayleigh_taylor;
