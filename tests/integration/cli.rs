@@ -2,7 +2,7 @@
 
 use std::process::Command;
 
-use crate::common::scene_path;
+use crate::common::{CLOSING_BOX, scene_path};
 
 fn vepic() -> Command {
     Command::new(env!("CARGO_BIN_EXE_vepic"))
@@ -99,20 +99,8 @@ fn failed_run_exits_1_naming_step_and_keeps_the_csv() {
     let out = vepic()
         .arg("run")
         .arg(scene_path("compression-viscous.toml"))
-        .args([
-            "--until",
-            "2.0",
-            "--set",
-            "mesh.nx=4",
-            "--set",
-            "mesh.nz=4",
-            "--set",
-            "time.dt_max=0.3",
-            "--set",
-            "time.courant=100",
-            "-q",
-            "--csv",
-        ])
+        .args(CLOSING_BOX)
+        .args(["-q", "--csv"])
         .arg(&csv)
         .output()
         .unwrap();

@@ -3,6 +3,22 @@ use std::path::{Path, PathBuf};
 use vepic::scene::Scene;
 use vepic::{Model, StepReport};
 
+/// `vepic run compression-viscous.toml` arguments under which the top wall
+/// (V = 1) reaches the base at t = 1: with dt = 0.3 the fourth step would
+/// close the box, and that step fails.
+pub const CLOSING_BOX: [&str; 10] = [
+    "--until",
+    "2.0",
+    "--set",
+    "mesh.nx=4",
+    "--set",
+    "mesh.nz=4",
+    "--set",
+    "time.dt_max=0.3",
+    "--set",
+    "time.courant=100",
+];
+
 pub fn scene_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)
 }

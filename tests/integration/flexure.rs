@@ -6,12 +6,13 @@ use crate::common::{load, run};
 use vepic::Model;
 
 /// Measured at 120 × 21 (6 elements through the plate), 16 ppc, t = 6:
-/// w_load −9.891e-3 against −1.0e-2 (1.09 %), forebulge 4.116e-4 against
-/// 4.321e-4 (4.75 %) at x = 3.169 against π (0.88 %), w(1) within 0.02 %;
+/// w_load −9.847e-3 against −1.0e-2 (1.53 %), forebulge 4.101e-4 against
+/// 4.321e-4 (5.1 %) at x = 3.173 against π (0.99 %), w(1) within 0.11 %;
 /// the last 0.8 time units changed w_load by 2e-5 of itself (steady).
-/// At 60 × 21 (elements of aspect 1.5) the load deflection is 1.9 % off, at
-/// 240 × 42 1.25 %: the remaining ~1 % is the thin-plate idealisation
-/// (h/α = 0.2; the load is 0.1 wide, not a line), not the discretisation.
+/// With 2, 4, 8 and 12 elements through the plate (elements of aspect 1.5)
+/// the load deflection is 1.35, 1.23, 1.20 and 1.69 % off: the remaining
+/// error is the thin-plate idealisation (h/α = 0.2; the load is 0.3 wide,
+/// not a line), not the discretisation.
 #[test]
 fn plate_flexure_matches_thin_plate_theory() {
     let (_, reports) = run("plate-flexure.toml", &[]);
@@ -51,14 +52,13 @@ fn layered_column_on_an_open_base_stays_at_rest() {
 /// Without the backward-Euler weight of the free surface, a step longer than
 /// the isostatic relaxation time overshoots (the "drunken sailor"); with it,
 /// a step 10× longer than the scene's still settles to the same deflection.
-/// Measured at 60 × 21: dt = 2 (and dt_e = 2, still 2e-4 of the plate's
-/// Maxwell time) settles monotonically to w_load −9.838e-3 (1.6 % off; dt = 0.2:
-/// −9.812e-3).
+/// Measured at 120 × 21: dt = 2 (and dt_e = 2, still 2e-4 of the plate's
+/// Maxwell time) settles to w_load −9.877e-3 (1.2 % off; dt = 0.2: −9.847e-3).
 #[test]
 fn free_surface_is_stable_with_long_steps() {
     let (_, reports) = run(
         "plate-flexure.toml",
-        &["time.dt_max=2.0", "elasticity.dt_e=2.0", "time.end=20.0", "mesh.nx=60"],
+        &["time.dt_max=2.0", "elasticity.dt_e=2.0", "time.end=20.0"],
     );
     assert!(reports.iter().all(|r| r.dt > 1.99), "the step is not 2");
     let last = reports.last().expect("steps");

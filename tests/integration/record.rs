@@ -334,20 +334,8 @@ fn failed_step_keeps_the_steps_before_it() {
     let out = vepic()
         .arg("run")
         .arg(scene_path("compression-viscous.toml"))
-        .args([
-            "--until",
-            "2.0",
-            "--set",
-            "mesh.nx=4",
-            "--set",
-            "mesh.nz=4",
-            "--set",
-            "time.dt_max=0.3",
-            "--set",
-            "time.courant=100",
-            "-q",
-            "--record",
-        ])
+        .args(crate::common::CLOSING_BOX)
+        .args(["-q", "--record"])
         .arg(&rrd)
         .output()
         .unwrap();
