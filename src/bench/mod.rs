@@ -79,11 +79,6 @@ pub fn machine_rates() -> (f64, f64) {
     (bandwidth, flops)
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// Times `steps` steps (after `warmup`) of `scene` at `n × n` elements.
 pub fn time_resolution(
     scene: &Scene,
@@ -115,17 +110,7 @@ pub fn time_resolution(
             }
         }
     }
-    let pick = |f: fn(&PhaseTimes) -> f64| median(samples.iter().map(f).collect());
-    let times = PhaseTimes {
-        particle_pass: pick(|t| t.particle_pass),
-        assembly: pick(|t| t.assembly),
-        factorisation: pick(|t| t.factorisation),
-        solve: pick(|t| t.solve),
-        advection: pick(|t| t.advection),
-        history: pick(|t| t.history),
-        population: pick(|t| t.population),
-        total: pick(|t| t.total),
-    };
+    let times = sweep::median_times(&samples);
     let (equations, _, factor_nnz) = model.system_size();
     let factor_flops = model.factor_flops();
     let floor_s = model.swarm.len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + factor_flops / rates.1;
