@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use crate::material::YieldLaw;
 use crate::mesh::{LOCAL_NODES, Location, Mesh, shape};
-use crate::rheology::{MaterialTable, SmoothingWeights, rotate_history, strain_rate, yield_scale};
+use crate::rheology::{MaterialTable, SmoothingWeights, invariant, rotate_history, strain_rate, yield_scale};
 use crate::stokes::{ElementCoefficients, add_viscosity_moments};
 use crate::swarm::{History, Swarm};
 
@@ -139,9 +139,10 @@ pub struct Plasticity {
     pub viscosity_floor: f64,
 }
 
-/// The trial stress `2 η_eff D̂ + a τ̃` of particle `p` and its `|D̂|`.
+/// The solve's trial stress `2 η_eff D̂ + a τ̃` of particle `p` (the stress
+/// after the interval `h` at the strain rate of `velocity`).
 #[inline]
-fn trial_stress(mesh: &Mesh, swarm: &Swarm, table: &MaterialTable, velocity: &[f64], p: usize) -> (f64, f64, f64) {
+fn trial_stress(mesh: &Mesh, swarm: &Swarm, table: &MaterialTable, velocity: &[f64], p: usize) -> (f64, f64) {
     let mat = swarm.material[p] as usize;
     let loc = Location {
         element: swarm.element[p] as usize,
@@ -157,11 +158,7 @@ fn trial_stress(mesh: &Mesh, swarm: &Swarm, table: &MaterialTable, velocity: &[f
     } else {
         (0.0, 0.0)
     };
-    (
-        2.0 * eta_eff * dxx + a * rxx,
-        2.0 * eta_eff * dxz + a * rxz,
-        (dxx * dxx + dxz * dxz).sqrt(), // not hypot: glibc's is slow and the values are far from overflow
-    )
+    (2.0 * eta_eff * dxx + a * rxx, 2.0 * eta_eff * dxz + a * rxz)
 }
 
 /// The pressure a particle's yield law sees: its own stored pressure where
@@ -175,8 +172,14 @@ fn particle_pressure(swarm: &Swarm, element_pressure: &[f64], p: usize) -> f64 {
     }
 }
 
-/// A yielding-capable particle's scale `λ`, trial stress and `|D̂|` for the
+/// A yielding-capable particle's scale `λ` and trial stress for the
 /// velocity field `velocity`; `None` for materials without a yield law.
+///
+/// This is the solve's yield state: with smoothing the trial is the stress
+/// predicted over `dt_e` (the 2003 scheme's solve does not know `dt`), so a
+/// particle can weaken in the solve up to one `dt_e` before its stored
+/// stress reaches the yield surface. The stored stress itself yields only
+/// when it gets there ([`update_history`]). At steady yield the two agree.
 #[inline]
 fn yield_state(
     mesh: &Mesh,
@@ -186,10 +189,10 @@ fn yield_state(
     velocity: &[f64],
     element_pressure: &[f64],
     p: usize,
-) -> Option<(f64, f64, f64, f64)> {
+) -> Option<(f64, f64, f64)> {
     let mat = swarm.material[p] as usize;
     let law = plasticity.laws[mat].as_ref()?;
-    let (txx, txz, d) = trial_stress(mesh, swarm, table, velocity, p);
+    let (txx, txz) = trial_stress(mesh, swarm, table, velocity, p);
     let ty = law.yield_stress(
         particle_pressure(swarm, element_pressure, p),
         swarm.history.plastic_strain[p],
@@ -198,7 +201,6 @@ fn yield_state(
         yield_scale(txx, txz, ty, table.viscosity[mat], plasticity.viscosity_floor),
         txx,
         txz,
-        d,
     ))
 }
 
@@ -250,7 +252,7 @@ pub fn newton_tangent(
             let (hx, hz) = mesh.element_size(e);
             let nodes = mesh.element_field_nodes(e);
             for p in swarm.cell_start[e]..swarm.cell_start[e + 1] {
-                let Some((lambda, txx, txz, _)) =
+                let Some((lambda, txx, txz)) =
                     yield_state(mesh, swarm, table, plasticity, velocity, element_pressure, p)
                 else {
                     continue;
@@ -306,11 +308,35 @@ pub fn yield_scales(
 /// `p_new = −ξ_eff ḋ_e + b p` (the element pressure where incompressible).
 /// Viscous materials take `τ = 2 η D̂`. The spin is stored for the next step.
 ///
-/// Yield: from the final velocity each yielding particle's scale `λ` is
-/// recomputed and its stress set to `λ τ_trial`, exactly on the yield
-/// surface (not smoothed: at yield the stress is the yield condition's, not
-/// the history's); its plastic strain grows by `dt (1 − λ) |D̂|` and its
-/// plastic fraction is `1 − λ`.
+/// # Yield of the stored stress (return mapping)
+///
+/// Yield is decided on the stress the particle *stores* at the end of the
+/// step, `τ_ve` above, not on the solve's trial stress over the interval
+/// `h`: with smoothing and `dt < dt_e` the two differ (the trial is the
+/// stress after `dt_e`), and testing the trial made yield start early by up
+/// to a whole `dt_e`. Where `|τ_ve| > τ_y` the stress is returned radially,
+/// `τ = λ_s τ_ve` with `λ_s = τ_y/|τ_ve|` (the floor's `η_floor/η_eff` below
+/// it), so a yielding particle follows `min(τ_ve(t), τ_y)` at any step.
+///
+/// Plastic strain. The stored update is affine in the strain rate,
+/// `τ_ve = A + 2 G D̂` with `G = φ η_eff` (module docs of
+/// [`crate::rheology`]; `G = η` for a viscous material, where `φ = 1`). A
+/// plastic strain rate `D_p` along the stress takes `2 G D_p` off it, so the
+/// return `τ_ve − λ_s τ_ve` is `2 G |D_p|`:
+///
+/// ```text
+///   |D_p| = (1 − λ_s) |τ_ve| / (2 G),     ε_p += dt |D_p|
+/// ```
+///
+/// For the exponential scheme `G = η (1 − e^{−dt/α})` for any `dt ≤ dt_e`,
+/// and at steady yield (`τ = τ_y` held, no rotation)
+/// `|τ_ve| − τ_y = (1 − e^{−dt/α})(2η|D̂| − τ_y)`, so `|D_p| = |D̂| − τ_y/(2η)`:
+/// the exact Maxwell plastic rate. The first-order scheme gives the same
+/// steady rate (`G = φ η h/(α + h)`, `τ_ve − τ_y = φ (2 η_eff D̂ − (1 − a) τ_y)`).
+/// A viscous material has `|D_p| = (1 − λ_s)|D̂|`. (The previous rule,
+/// `dt (1 − λ)|D̂|` for every material, is that viscous value; with
+/// elasticity it is `2G/|τ|·|D̂|` times too small: 15× in the VEP build-up.)
+/// The plastic fraction is `1 − λ_s`.
 pub fn update_history(
     mesh: &Mesh,
     swarm: &mut Swarm,
@@ -320,31 +346,76 @@ pub fn update_history(
     velocity: &[f64],
     element_pressure: &[f64],
 ) {
-    if swarm.history.has_plastic() {
-        // Before the stress moves: the trial stress needs the old history.
-        let n = swarm.len();
-        let updates: Vec<(f64, f64, f64, f64)> = (0..n)
-            .into_par_iter()
-            .map(|p| {
-                yield_state(mesh, swarm, table, plasticity, velocity, element_pressure, p)
-                    .map_or((1.0, 0.0, 0.0, 0.0), |(l, txx, txz, d)| (l, l * txx, l * txz, d))
-            })
-            .collect();
+    if !swarm.history.has_plastic() {
         update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure);
-        let h = &mut swarm.history;
-        let stress = h.has_stress();
-        for (p, &(l, txx, txz, d)) in updates.iter().enumerate() {
-            h.plastic_fraction[p] = 1.0 - l;
-            if l < 1.0 {
-                h.plastic_strain[p] += weights.dt * (1.0 - l) * d;
-                if stress {
-                    (h.tau_xx[p], h.tau_xz[p]) = (txx, txz);
-                }
-            }
-        }
         return;
     }
+    // The yield stress at the start of the step (its pressure and plastic
+    // strain), before the history moves; ∞ for materials that cannot yield.
+    let yield_stress: Vec<f64> = (0..swarm.len())
+        .into_par_iter()
+        .map(|p| {
+            plasticity.laws[swarm.material[p] as usize]
+                .as_ref()
+                .map_or(f64::INFINITY, |law| {
+                    law.yield_stress(
+                        particle_pressure(swarm, element_pressure, p),
+                        swarm.history.plastic_strain[p],
+                    )
+                })
+        })
+        .collect();
     update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure);
+    let floor = plasticity.viscosity_floor;
+    let dt = weights.dt;
+    let stored = swarm.history.has_stress();
+    let (element, xi_s, eta_s, material) = (&swarm.element, &swarm.xi, &swarm.eta, &swarm.material);
+    let History {
+        tau_xx,
+        tau_xz,
+        plastic_strain,
+        plastic_fraction,
+        ..
+    } = &mut swarm.history;
+    plastic_strain
+        .par_iter_mut()
+        .zip(plastic_fraction.par_iter_mut())
+        .enumerate()
+        .for_each(|(p, (eps, frac))| {
+            let ty = yield_stress[p];
+            let mat = material[p] as usize;
+            let eta_eff = table.viscosity[mat];
+            // `τ_ve` and its coefficient G on 2D̂.
+            let (sxx, sxz, g) = if stored {
+                (tau_xx[p], tau_xz[p], weights.shear[mat] * eta_eff)
+            } else {
+                let loc = Location {
+                    element: element[p] as usize,
+                    xi: xi_s[p],
+                    eta: eta_s[p],
+                };
+                let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(velocity, loc));
+                (2.0 * eta_eff * dxx, 2.0 * eta_eff * dxz, eta_eff)
+            };
+            let lambda = yield_scale(sxx, sxz, ty, eta_eff, floor);
+            *frac = 1.0 - lambda;
+            if lambda < 1.0 {
+                *eps += dt * (1.0 - lambda) * invariant(sxx, sxz) / (2.0 * g);
+            }
+        });
+    if stored {
+        tau_xx
+            .par_iter_mut()
+            .zip(tau_xz.par_iter_mut())
+            .zip(plastic_fraction.par_iter())
+            .for_each(|((txx, txz), frac)| {
+                if *frac > 0.0 {
+                    let lambda = 1.0 - frac;
+                    *txx *= lambda;
+                    *txz *= lambda;
+                }
+            });
+    }
 }
 
 /// The visco-elastic part of [`update_history`].

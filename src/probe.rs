@@ -3,7 +3,7 @@
 
 use crate::analytic::Analytic;
 use crate::mesh::{Location, Mesh};
-use crate::rheology::{invariant, strain_rate};
+use crate::rheology::{invariant, strain_rate, yield_scale};
 use crate::stepper::Model;
 
 /// What a probe reads.
@@ -324,9 +324,19 @@ fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
     let (txx, txz) = if h.has_stress() {
         (h.tau_xx[p], h.tau_xz[p])
     } else {
-        let eta = model.materials[model.swarm.material[p] as usize].viscosity;
+        // Viscous: `τ = 2 η D̂`, and where the material yields `λ` of it
+        // (eqs. 33–35), the law evaluated at the particle's position in the
+        // current velocity and pressure (so `√J₂ ≤ τ_y` in a shear band;
+        // reporting `2 η D̂` with the unyielded η put it far above yield).
+        let m = &model.materials[model.swarm.material[p] as usize];
         let (dxx, dxz, _, _) = strain_rate(model.mesh.velocity_gradient(&model.solution.velocity, loc));
-        (2.0 * eta * dxx, 2.0 * eta * dxz)
+        let (txx, txz) = (2.0 * m.viscosity * dxx, 2.0 * m.viscosity * dxz);
+        let lambda = m.yield_law.as_ref().map_or(1.0, |law| {
+            let eps = if h.has_plastic() { h.plastic_strain[p] } else { 0.0 };
+            let ty = law.yield_stress(model.solution.pressure[loc.element], eps);
+            yield_scale(txx, txz, ty, m.viscosity, model.nonlinear.viscosity_floor)
+        });
+        (lambda * txx, lambda * txz)
     };
     match q {
         Quantity::TauXx => txx,

@@ -119,9 +119,12 @@ fn relaxation_error_is_first_order_in_dt_and_exact_by_default() {
 /// and dt = dt_e/3 as Underworld2 runs it, for μ/η = 1, 0.5 and 2 (a
 /// Deborah-number factor error would be invisible at 1 alone). Measured peak
 /// errors: first order with smoothing 4.6 % at μ = η (Underworld2: 4.6 %,
-/// its bound 5 %); default scheme 0.006 %. Relaxation rate after t = 1 (default
-/// scheme) within 0.1 % of μ/η (bar 2 %); the first-order smoothing relaxes
-/// with α + dt_e instead, 9 % slow at dt_e/α = 0.1.
+/// its bound 5 %); default scheme 0.004–0.009 % (bound 0.02 %). Relaxation
+/// rate after t = 1 (default scheme) μ/η to round-off (4e-15: the exponential
+/// scheme is exact once the strain rate is zero); the first-order smoothing
+/// relaxes with α + dt_e instead, 9 % slow at dt_e/α = 0.1. The default scheme
+/// also at dt = dt_e and under a step that halves and doubles: max relative
+/// error over t ≤ 2 of 5.5e-5 and 5.3e-5.
 #[test]
 fn maxwell_shear_peak_and_relaxation_rate() {
     for mu in [100.0, 50.0, 200.0] {
@@ -133,7 +136,7 @@ fn maxwell_shear_peak_and_relaxation_rate() {
             format!("time.dt_max={}", dt_e / 3.0),
             "time.end=2.0".to_string(),
         ];
-        for (scheme, bound) in [("first_order", 0.05), ("exponential", 0.01)] {
+        for (scheme, bound) in [("first_order", 0.05), ("exponential", 2e-4)] {
             if scheme == "first_order" && mu != 100.0 {
                 // Underworld2's bound is for μ = η; at μ/η = 0.5 the peak
                 // comes at t = α/2 and the first-order error is 6.0 %.
@@ -170,11 +173,29 @@ fn maxwell_shear_peak_and_relaxation_rate() {
             let (r1, r2) = (at(1.2), at(2.0));
             let rate = (r1.probes[0] / r2.probes[0]).ln() / (r2.time - r1.time);
             let exact = mu / 100.0;
+            println!(
+                "μ = {mu}, {scheme}: relaxation rate {rate:.6} against {exact} ({:.2e})",
+                (rate - exact).abs() / exact
+            );
             assert!(
-                (rate - exact).abs() < 0.02 * exact,
+                (rate - exact).abs() < 1e-12 * exact,
                 "μ = {mu}, {scheme}: rate {rate} against {exact}"
             );
         }
+    }
+    // The default scheme under a step that halves and doubles (dt_e, dt_e/2,
+    // dt_e/4, …) and at the Courant step of the scene (dt = dt_e): the whole
+    // history for t ≤ 2 against the analytic τ_xz(t).
+    for case in ["dt_e", "changing"] {
+        let reports = run_with_steps("maxwell-shear.toml", &["time.end=2.0"], |dt_e, k| {
+            step_of(case, dt_e, k)
+        });
+        let e = max_relative_error(&reports, 0);
+        println!(
+            "μ = 100, exponential, {case}: max relative error {e:.2e} over {} steps",
+            reports.len()
+        );
+        assert!(e < 1.7e-4, "{case}: {e}");
     }
 }
 
@@ -194,8 +215,8 @@ fn viscoelastic_compression_matches_analytic_vx() {
 
 /// A pre-stressed elastic box in rigid rotation: over a full turn (142
 /// steps) the stress turns with the material, τ = (cos 2ωt, sin 2ωt), and its
-/// invariant stays constant. Measured: invariant constant to 1e-11 (bar
-/// 1e-3); the components lag the exact angle by the Cayley rotation's phase
+/// invariant stays constant. Measured: invariant constant to 1e-11 (the
+/// Cayley rotation is orthogonal; round-off over 142 steps); the components lag the exact angle by the Cayley rotation's phase
 /// error, 8.1e-3 rad after the turn.
 #[test]
 fn stress_rotates_with_the_material() {
@@ -208,18 +229,57 @@ fn stress_rotates_with_the_material() {
         comp = comp.max((r.probes[1] - c).abs()).max((r.probes[2] - s).abs());
     }
     println!("invariant drift {j2:.2e}, component error {comp:.2e}");
-    assert!(j2 < 1e-3, "invariant drift {j2}");
+    assert!(j2 < 3e-11, "invariant drift {j2}");
     assert!(comp < 1.5e-2, "component error {comp}");
 }
 
-/// The Deborah-number scene: the probe follows its analytic curve
-/// (measured 0.011 %), and changing μ moves the response between the
-/// limits: at De = 0.1 the stress at the end of loading is within 1 % of the
-/// viscous ηV/h; at De = 10 within 6 % of the elastic μVT/h.
+/// Runs `scene` with `overrides`, the step of step k capped at `steps(dt_e, k)`.
+fn run_with_steps(scene: &str, overrides: &[&str], steps: impl Fn(f64, usize) -> f64) -> Vec<vepic::StepReport> {
+    let scene = crate::common::load(scene, overrides);
+    let mut model = vepic::Model::new(scene.spec).unwrap();
+    let dt_e = model.elastic.expect("elastic").dt_e;
+    let mut reports = Vec::new();
+    let mut k = 0;
+    while !model.finished() {
+        model.time_control.dt_max = Some(steps(dt_e, k));
+        reports.push(model.step().unwrap());
+        k += 1;
+    }
+    reports
+}
+
+/// The step sequences the visco-elastic tests run under: the Courant step
+/// (at most dt_e), dt_e/3, and a step that halves and doubles (dt_e, dt_e/2,
+/// dt_e/4, dt_e/2, …).
+const STEP_CASES: [&str; 3] = ["dt_e", "dt_e/3", "changing"];
+
+fn step_of(case: &str, dt_e: f64, k: usize) -> f64 {
+    match case {
+        "dt_e" => dt_e,
+        "dt_e/3" => dt_e / 3.0,
+        _ => dt_e * [1.0, 0.5, 0.25, 0.5][k % 4],
+    }
+}
+
+/// The Deborah-number scene: the probe follows its analytic curve, at dt_e,
+/// at dt_e/3 and under a changing step (measured max relative errors 1.08e-4,
+/// 1.19e-4 and 1.12e-4), and changing μ moves the response between the
+/// limits: the stress at the end of loading against the Maxwell value, which
+/// is the viscous ηV/h at De = 0.1 and the elastic μVT/h less 4.8 % at
+/// De = 10. Measured errors 9.7e-5 (De = 0.1) and 6.1e-4 (De = 10, where
+/// dt = dt_e = 0.5: eight steps to the release).
 #[test]
 fn deborah_number_moves_the_response_between_limits() {
-    let (_, reports) = run("deborah.toml", &[]);
-    assert!(max_relative_error(&reports, 0) < 1e-3);
+    for case in STEP_CASES {
+        let bound = 3.3e-4;
+        let reports = run_with_steps("deborah.toml", &[], |dt_e, k| step_of(case, dt_e, k));
+        let e = max_relative_error(&reports, 0);
+        println!(
+            "De = 1, {case}: max relative error {e:.2e} over {} steps",
+            reports.len()
+        );
+        assert!(e < bound, "{case}: {e}");
+    }
     let at_release = |reports: &[vepic::StepReport]| {
         reports
             .iter()
@@ -227,12 +287,22 @@ fn deborah_number_moves_the_response_between_limits() {
             .unwrap()
             .probes[0]
     };
-    let (_, viscous) = run("deborah.toml", &["materials.layer.mu=10"]);
-    let v = at_release(&viscous);
-    assert!((v - 0.1).abs() < 0.01 * 0.1, "De = 0.1: {v}");
-    let (_, elastic) = run("deborah.toml", &["materials.layer.mu=0.1"]);
-    let e = at_release(&elastic);
-    assert!((e - 0.01).abs() < 0.06 * 0.01, "De = 10: {e}");
+    // At the release, the Maxwell stress is ηV/h (1 − e^{−1/De}) (V = 0.1,
+    // h = η = 1): the viscous limit ηV/h = 0.1 to 4.5e-5 at De = 0.1, the
+    // elastic μVT/h = 0.01 to 4.8 % at De = 10 (the layer relaxes that much
+    // while it is loaded).
+    for (mu, de, bound) in [("10", 0.1, 3e-4), ("0.1", 10.0, 1.8e-3)] {
+        let (_, reports) = run("deborah.toml", &[&format!("materials.layer.mu={mu}")]);
+        let v = at_release(&reports);
+        let exact = 0.1 * -(-1.0 / de as f64).exp_m1();
+        let limit = if de < 1.0 { 0.1 } else { 0.1 / de };
+        let err = (v - exact).abs() / exact;
+        println!(
+            "De = {de}: τ(1) = {v:.6e}, Maxwell {exact:.6e} (error {err:.2e}), {:.2e} from the limit {limit}",
+            (v - limit).abs() / limit
+        );
+        assert!(err < bound, "De = {de}: {v} against {exact}");
+    }
 }
 
 /// The fast subset of `vepic stability` (dt_e/α ∈ {0.01, 1, 100} × Courant
@@ -252,5 +322,124 @@ fn stability_map_has_no_blow_up_with_smoothing() {
             assert_eq!(c.status, "stable", "{c:?}");
         }
         assert_ne!(c.status, "error", "{c:?}");
+    }
+}
+
+/// The sign of the history force (eq. 16) where the history stress is not
+/// uniform: an elastic slab (η = 1e4, μ = 1, α = 1e4; periodic sides, no-slip
+/// base, free-slip top) whose layer 0.4 < z < 0.6 starts with a shear stress
+/// τ_xz = τ0 = 1e-4. The stress jump at the layer's faces is not in
+/// equilibrium; with a traction-free top the equilibrium stress is zero, so
+/// the layer springs back elastically by the shear strain γ = −τ0/μ: the
+/// material above the layer moves by Δx = −τ0 · 0.2/μ = −2e-5, the middle of
+/// the layer by half of it, below nothing, and then everything rests. The
+/// discrete jump over one interval h is `−(τ0/μ) a/(η_eff/μ h)` per unit
+/// height: exactly −τ0/μ for the first-order scheme, `x/(e^x − 1)` of it for
+/// the exponential one (x = h/α = 1e-5; summed over smoothed steps below). With the history force's sign
+/// reversed the slab moves the other way and the stress doubles every step.
+/// With dt = dt_e/4 the smoothing spreads the spring-back over a few dt_e
+/// (each step takes φ ≈ 1/4 of what is left), so the run lasts 20 dt_e.
+/// Measured: tracer displacements within 1.5e-8 of the closed form (the
+/// layer faces lie on element edges, so Q1 holds the kinked profile), and the
+/// stress left in the layer is the smoothing's (1 − φ)^n to 1e-4 (at dt = dt_e
+/// 5e-18 τ0), for both schemes, with dt = dt_e and dt = dt_e/4.
+#[test]
+fn nonuniform_history_stress_springs_back_elastically() {
+    let text = r#"
+title = "elastic spring-back of a pre-stressed layer"
+units = "nondimensional"
+[mesh]
+x = [0.0, 1.0]
+z = [0.0, 1.0]
+nx = 8
+nz = 10
+[materials.slab]
+viscosity = 1e4
+shear_modulus = 1.0
+[[geometry]]
+shape = "everywhere"
+material = "slab"
+[[geometry]]
+shape = "layer"
+material = "slab"
+z = [0.4, 0.6]
+stress = [0.0, 1e-4]
+[boundary]
+left = "periodic"
+right = "periodic"
+bottom = "no_slip"
+top = "free_slip"
+[elasticity]
+dt_e = 0.1
+[time]
+end = 2.0
+[[probes]]
+name = "x_below"
+quantity = "x"
+tracer = [0.5, 0.2]
+[[probes]]
+name = "x_middle"
+quantity = "x"
+tracer = [0.5, 0.5]
+[[probes]]
+name = "x_above"
+quantity = "x"
+tracer = [0.5, 0.8]
+[[probes]]
+name = "layer_tau_xz"
+quantity = "tau_xz"
+region = { x = [0.0, 1.0], z = [0.42, 0.58] }
+"#;
+    let (tau0, mu) = (1e-4, 1.0);
+    for scheme in ["exponential", "first_order"] {
+        for dt_max in [0.1, 0.025] {
+            let scene = vepic::scene::Scene::from_text(
+                std::path::Path::new("spring-back.toml"),
+                text,
+                &[
+                    format!("elasticity.scheme=\"{scheme}\""),
+                    format!("time.dt_max={dt_max}"),
+                ],
+            )
+            .unwrap();
+            let mut model = vepic::Model::new(scene.spec).unwrap();
+            let mut last = None;
+            while !model.finished() {
+                last = Some(model.step().unwrap());
+            }
+            let r = last.unwrap();
+            // The exponential scheme's spring-back, summed over the steps
+            // (each leaves 1 − φ of the stress): `y e^{−x}/(1 − e^{−y})` of
+            // −τ0/μ, x = dt_e/α, y = dt/α (`x/(e^x − 1)` at dt = dt_e).
+            let (x, y): (f64, f64) = (0.1 / 1e4, dt_max / 1e4);
+            let factor = if scheme == "exponential" {
+                y * (-x).exp() / -(-y).exp_m1()
+            } else {
+                1.0
+            };
+            let full = -tau0 * 0.2 / mu * factor;
+            let mut worst: f64 = 0.0;
+            for (k, expected) in [(0, 0.0), (1, 0.5 * full), (2, full)] {
+                let moved = r.probes[k] - 0.5;
+                worst = worst.max((moved - expected).abs() / full.abs());
+            }
+            // What the smoothing leaves of τ0 after n steps: (1 − φ)^n, with
+            // φ = dt/dt_e (first order) or (1 − e^{−y})/(1 − e^{−x}).
+            let phi = if scheme == "exponential" {
+                (-y).exp_m1() / (-x).exp_m1()
+            } else {
+                dt_max / 0.1
+            };
+            let expected_left = (1.0 - phi).powi(r.step as i32);
+            let left = r.probes[3] / tau0;
+            println!(
+                "{scheme}, dt = {dt_max}: displacement error {worst:.2e} of τ0 h/μ, layer stress {left:.3e} τ0 (expected {expected_left:.3e})"
+            );
+            assert!(worst < 5e-8, "{scheme} dt {dt_max}: displacement off by {worst:.3e}");
+            assert!(
+                (left - expected_left).abs() < 1e-3 * expected_left + 1e-15,
+                "{scheme} dt {dt_max}: stress left {left:.3e} τ0, expected {expected_left:.3e}"
+            );
+        }
     }
 }

@@ -4,54 +4,135 @@
 use crate::common::{load, run};
 use vepic::Model;
 
-/// VEP build-up (pure shear at ε̇ = 0.01, η = μ = 1, τ_y = 0.015 below the
-/// viscous 0.02): τ_xx = min(2ηε̇(1 − e^{−t/α}), τ_y). Measured max relative
-/// error 3.4e-11 over the run; the prescribed flow makes the Picard loop
-/// converge at its first check.
-#[test]
-fn vep_buildup_yields_at_exactly_tau_y_and_holds() {
-    let (_, reports) = run("stress-buildup.toml", &["materials.body.yield={ cohesion = 0.015 }"]);
-    let mut worst: f64 = 0.0;
-    let mut yielded = false;
-    for r in &reports {
-        let exact = (0.02 * -(-r.time).exp_m1()).min(0.015);
-        worst = worst.max((r.probes[0] - exact).abs() / exact);
-        yielded |= r.nonlinear.yielding > 0;
-        assert!(r.nonlinear.converged);
-    }
-    assert!(yielded);
-    assert!(worst < 1e-9, "max relative error {worst}");
-}
-
-/// Every yielding particle lies on the yield surface to round-off after
-/// the update, also when the step halves and doubles every step (a known
-/// failure elsewhere drifted 30 % off the surface). Measured: largest
-/// | |τ| − τ_y | / τ_y 2e-16.
-#[test]
-fn yielding_particles_lie_on_the_surface_under_changing_steps() {
+/// The VEP build-up (`stress-buildup.toml` with von Mises τ_y = 0.015: pure
+/// shear at ε̇ = 0.01, η = μ = 1, α = 1, dt_e = 0.05) run under a given
+/// history scheme and a step sequence (`dt_max` of step k is `steps(k)`).
+/// Returns each step's (time, dt, mean τ_xx, mean plastic strain).
+fn vep_buildup(scheme: &str, smoothing: bool, steps: impl Fn(usize) -> f64, end: f64) -> Vec<(f64, f64, f64, f64)> {
     let scene = load(
         "stress-buildup.toml",
-        &["materials.body.yield={ cohesion = 0.015 }", "time.end=3.0"],
+        &[
+            "materials.body.yield={ cohesion = 0.015 }",
+            &format!("elasticity.scheme=\"{scheme}\""),
+            &format!("elasticity.smoothing={smoothing}"),
+            &format!("time.end={end}"),
+        ],
     );
     let mut model = Model::new(scene.spec).unwrap();
-    let mut worst: f64 = 0.0;
-    let mut seen = 0;
+    let mut rows = Vec::new();
     let mut k = 0;
     while !model.finished() {
-        model.time_control.dt_max = Some(if k % 2 == 0 { 0.01 } else { 0.04 });
-        model.step().unwrap();
+        model.time_control.dt_max = Some(steps(k));
+        let r = model.step().unwrap();
+        assert!(r.nonlinear.converged, "{:?}", r.nonlinear);
         let h = &model.swarm.history;
-        for p in 0..model.swarm.len() {
-            if h.plastic_fraction[p] > 0.0 {
-                let t = h.tau_xx[p].hypot(h.tau_xz[p]);
-                worst = worst.max((t - 0.015).abs() / 0.015);
-                seen += 1;
-            }
-        }
+        let n = model.swarm.len() as f64;
+        let eps = h.plastic_strain.iter().sum::<f64>() / n;
+        rows.push((r.time, r.dt, r.probes[0], eps));
         k += 1;
     }
-    assert!(seen > 1000, "{seen} yielding particle-steps");
-    assert!(worst < 1e-12, "off the yield surface by {worst}");
+    rows
+}
+
+/// The scheme's own visco-elastic stress after each step of `rows` with no
+/// yield, from its scalar recurrence for a constant strain rate
+/// (independent of the particle code): exponential `τ ← e^{−dt/α} τ +
+/// (1 − e^{−dt/α}) 2ηε̇` (the exact Maxwell stress); first order with
+/// smoothing `τ ← τ + dt (2ηε̇ − τ)/(α + dt_e)` (2003); first order without
+/// `τ ← (τ + 2ηε̇ dt/α)/(1 + dt/α)` (2001, eq. 13).
+fn maxwell_recurrence(scheme: &str, smoothing: bool, rows: &[(f64, f64, f64, f64)]) -> Vec<f64> {
+    let (alpha, dt_e, tau_ss) = (1.0, 0.05, 0.02);
+    let mut tau: f64 = 0.0;
+    rows.iter()
+        .map(|&(_, dt, _, _)| {
+            tau = match (scheme, smoothing) {
+                ("exponential", _) => (-dt / alpha).exp() * tau - (-dt / alpha).exp_m1() * tau_ss,
+                (_, true) => tau + dt * (tau_ss - tau) / (alpha + dt_e),
+                _ => (tau + tau_ss * dt / alpha) / (1.0 + dt / alpha),
+            };
+            tau
+        })
+        .collect()
+}
+
+/// A yielding elastic material follows `min(τ_ve(t), τ_y)` at any step, for
+/// both history schemes, with and without smoothing, at steps dt_e, dt_e/2,
+/// dt_e/5, dt_e/10 and under a step that halves and doubles
+/// (dt_e, dt_e/2, dt_e/4, dt_e/2, …): `τ_ve` is the scheme's own recurrence,
+/// which for the exponential scheme is the exact Maxwell stress. The
+/// yield test on the solve's trial stress (the stress after dt_e) made
+/// yield start early with smoothing: 0.38 % at dt_e/2 up to 1.40 % at
+/// dt_e/10. Measured now: at most 1.2e-14 of τ_y (round-off over 40–400
+/// steps).
+#[test]
+fn vep_buildup_yields_exactly_where_the_maxwell_stress_reaches_tau_y() {
+    let dt_e = 0.05;
+    let cycle = [1.0, 0.5, 0.25, 0.5];
+    let mut yielded_steps = 0;
+    for (scheme, smoothing) in [
+        ("exponential", true),
+        ("first_order", true),
+        ("exponential", false),
+        ("first_order", false),
+    ] {
+        for div in [1.0, 2.0, 5.0, 10.0, 0.0] {
+            let steps = |k: usize| if div > 0.0 { dt_e / div } else { dt_e * cycle[k % 4] };
+            let rows = vep_buildup(scheme, smoothing, steps, 2.0);
+            let reference = maxwell_recurrence(scheme, smoothing, &rows);
+            let mut worst: f64 = 0.0;
+            for (row, tau_ve) in rows.iter().zip(&reference) {
+                worst = worst.max((row.2 - tau_ve.min(0.015)).abs() / 0.015);
+                yielded_steps += usize::from(*tau_ve > 0.015);
+            }
+            let case = if div > 0.0 {
+                format!("dt_e/{div}")
+            } else {
+                "changing".into()
+            };
+            println!("{scheme}, smoothing {smoothing}, {case}: max |τ − min(τ_ve, τ_y)|/τ_y = {worst:.2e}");
+            assert!(worst < 4e-14, "{scheme} smoothing {smoothing} {case}: {worst:.3e}");
+        }
+    }
+    assert!(yielded_steps > 200, "{yielded_steps} steps at yield");
+}
+
+/// Plastic strain of the VEP build-up against its closed form: once at
+/// yield the stress stays at τ_y, so the plastic rate is ε̇ − τ_y/(2η) and
+/// ε_p(t) = (ε̇ − τ_y/2η)(t − t_y), t_y = α ln(2ηε̇/(2ηε̇ − τ_y)) = ln 4:
+/// 4.03e-3 at t = 3. The old increment `dt (1 − λ)|D̂|` gave 2.58e-4 (15×
+/// too small). Measured errors at t = 3, exponential scheme (with or
+/// without smoothing): 1.6e-4 at dt_e, 7.2e-6 at dt_e/5, 1.6e-4 with a step
+/// that halves and doubles; first order with smoothing, whose own yield time
+/// is off by its first-order error in dt_e: 2.1 %, 3.9 %, 2.8 %.
+#[test]
+fn vep_buildup_plastic_strain_matches_its_closed_form() {
+    let closed = (0.01 - 0.015 / 2.0) * (3.0 - 4f64.ln());
+    let dt_e = 0.05;
+    let cycle = [1.0, 0.5, 0.25, 0.5];
+    let cases = [
+        ("exponential", true, [5e-4, 2.5e-5, 5e-4]),
+        ("exponential", false, [5e-4, 2.5e-5, 5e-4]),
+        ("first_order", true, [0.06, 0.1, 0.08]),
+    ];
+    for (scheme, smoothing, bounds) in cases {
+        for (case, bound) in ["dt_e", "dt_e/5", "changing"].into_iter().zip(bounds) {
+            let steps = |k: usize| match case {
+                "dt_e" => dt_e,
+                "dt_e/5" => dt_e / 5.0,
+                _ => dt_e * cycle[k % 4],
+            };
+            let rows = vep_buildup(scheme, smoothing, steps, 3.0);
+            let eps = rows.last().unwrap().3;
+            let err = (eps - closed).abs() / closed;
+            println!(
+                "{scheme} (smoothing {smoothing}) {case}: ε_p(3) = {eps:.5e} (closed form {closed:.5e}), error {err:.2e}"
+            );
+            assert!(
+                err < bound,
+                "{scheme} {case}: ε_p = {eps:.4e}, closed form {closed:.4e}"
+            );
+        }
+    }
 }
 
 /// Angle (degrees from the shortening direction x) of the right-hand shear
@@ -142,4 +223,43 @@ fn changed_yield_stress_acts_on_the_next_step() {
     model.refresh_materials();
     let r = model.step().unwrap();
     assert!((r.probes[0] - 0.01).abs() < 1e-12, "{}", r.probes[0]);
+}
+
+/// A viscous–plastic scene reports the yielded stress: `√J₂ = 2 λ η |D̂|`
+/// stays on or below τ_y = 1 in the shear bands of `shear-bands.toml`
+/// (64 × 16, after 3 steps, read where the particles are after the step, as
+/// the window and the recorder read them), except where the viscosity floor
+/// holds a particle. The old report, `2 η |D̂|` with the material's η, put
+/// every band particle above yield (up to 1.32 τ_y here). Measured now:
+/// largest √J₂/τ_y − 1 over the layer 2.2e-16, with 412 particles on the
+/// surface.
+#[test]
+fn viscous_plastic_stress_reported_on_the_yield_surface() {
+    use vepic::probe::{Quantity, particle_quantity};
+    let scene = load("shear-bands.toml", &["mesh.nx=64", "mesh.nz=16"]);
+    let mut model = Model::new(scene.spec).unwrap();
+    for _ in 0..3 {
+        model.step().unwrap();
+    }
+    let floor = model.nonlinear.viscosity_floor;
+    let mut on_surface = 0;
+    let mut worst: f64 = f64::NEG_INFINITY;
+    let mut unyielded: f64 = 0.0;
+    for p in 0..model.swarm.len() {
+        let m = &model.materials[model.swarm.material[p] as usize];
+        let Some(law) = &m.yield_law else { continue };
+        let j2 = particle_quantity(&model, Quantity::SqrtJ2, p);
+        let rate = particle_quantity(&model, Quantity::StrainRate, p);
+        unyielded = unyielded.max(2.0 * m.viscosity * rate / law.cohesion);
+        // The floor's stress, where it is above yield, is the floor's.
+        let floored = 2.0 * floor * rate;
+        let bound = law.cohesion.max(floored);
+        worst = worst.max(j2 / bound - 1.0);
+        on_surface += usize::from(j2 >= law.cohesion * (1.0 - 1e-12));
+    }
+    println!(
+        "{on_surface} particles on the yield surface, largest √J₂/τ_y − 1 = {worst:.2e} (the unyielded 2η|D̂| reaches {unyielded:.2} τ_y)"
+    );
+    assert!(on_surface > 50, "{on_surface} particles on the surface");
+    assert!(worst < 1e-12, "√J₂ above yield by {worst:.3e}");
 }
