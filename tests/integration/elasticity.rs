@@ -294,7 +294,7 @@ fn deborah_number_moves_the_response_between_limits() {
     for (mu, de, bound) in [("10", 0.1, 3e-4), ("0.1", 10.0, 1.8e-3)] {
         let (_, reports) = run("deborah.toml", &[&format!("materials.layer.mu={mu}")]);
         let v = at_release(&reports);
-        let exact = 0.1 * -(-1.0 / de as f64).exp_m1();
+        let exact = 0.1 * -(-1.0 / de).exp_m1();
         let limit = if de < 1.0 { 0.1 } else { 0.1 / de };
         let err = (v - exact).abs() / exact;
         println!(
