@@ -61,7 +61,9 @@ pub struct SceneFile {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshFile {
+    #[serde(deserialize_with = "pair")]
     pub x: [f64; 2],
+    #[serde(deserialize_with = "pair")]
     pub z: [f64; 2],
     pub nx: i64,
     pub nz: i64,
@@ -103,7 +105,7 @@ impl Default for ParticlesFile {
 #[serde(deny_unknown_fields)]
 pub struct PhysicsFile {
     /// Gravity vector `(g_x, g_z)`; the Earth's is `[0, -9.81]` (z up).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "pair")]
     pub gravity: [f64; 2],
 }
 
@@ -149,28 +151,38 @@ pub struct SofteningFile {
 pub enum GeometryFile {
     Everywhere {
         material: String,
+        #[serde(default, deserialize_with = "optional_pair")]
         stress: Option<[f64; 2]>,
     },
     Layer {
         material: String,
+        #[serde(deserialize_with = "pair")]
         z: [f64; 2],
+        #[serde(default, deserialize_with = "optional_pair")]
         stress: Option<[f64; 2]>,
     },
     Rectangle {
         material: String,
+        #[serde(deserialize_with = "pair")]
         x: [f64; 2],
+        #[serde(deserialize_with = "pair")]
         z: [f64; 2],
+        #[serde(default, deserialize_with = "optional_pair")]
         stress: Option<[f64; 2]>,
     },
     Circle {
         material: String,
+        #[serde(deserialize_with = "pair")]
         centre: [f64; 2],
         radius: f64,
+        #[serde(default, deserialize_with = "optional_pair")]
         stress: Option<[f64; 2]>,
     },
     Polygon {
         material: String,
+        #[serde(deserialize_with = "pairs")]
         vertices: Vec<[f64; 2]>,
+        #[serde(default, deserialize_with = "optional_pair")]
         stress: Option<[f64; 2]>,
     },
     BelowCosine {
@@ -178,6 +190,7 @@ pub enum GeometryFile {
         z0: f64,
         amplitude: f64,
         wavelength: f64,
+        #[serde(default, deserialize_with = "optional_pair")]
         stress: Option<[f64; 2]>,
     },
 }
@@ -257,8 +270,9 @@ enum SideTable {
         until: Option<f64>,
     },
     Flow {
+        #[serde(deserialize_with = "matrix")]
         gradient: [[f64; 2]; 2],
-        #[serde(default)]
+        #[serde(default, deserialize_with = "pair")]
         centre: [f64; 2],
     },
 }
@@ -405,7 +419,9 @@ impl Default for SolverFile {
 pub struct ProbeFile {
     pub name: String,
     pub quantity: String,
+    #[serde(default, deserialize_with = "optional_pair")]
     pub point: Option<[f64; 2]>,
+    #[serde(default, deserialize_with = "optional_pair")]
     pub tracer: Option<[f64; 2]>,
     pub region: Option<RegionFile>,
     #[serde(default)]
@@ -413,6 +429,7 @@ pub struct ProbeFile {
     /// A point `x` of the free surface (topography).
     pub surface_x: Option<f64>,
     /// A stretch `[x0, x1]` of the free surface (topography_max, topography_argmax).
+    #[serde(default, deserialize_with = "optional_pair")]
     pub surface_range: Option<[f64; 2]>,
     #[serde(default)]
     pub analytic: bool,
@@ -421,7 +438,9 @@ pub struct ProbeFile {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RegionFile {
+    #[serde(deserialize_with = "pair")]
     pub x: [f64; 2],
+    #[serde(deserialize_with = "pair")]
     pub z: [f64; 2],
 }
 
@@ -449,6 +468,50 @@ pub enum AnalyticFile {
         #[serde(default)]
         broken: bool,
     },
+}
+
+// Fixed-length arrays. serde's `[f64; N]` reads N elements and toml drops
+// the rest without a word, so `x = [0, 1, 2]` would quietly be `[0, 1]`:
+// these read the whole array and refuse any other length (toml puts the
+// array's line and column on the error).
+
+/// An array of exactly `N` numbers.
+struct Exact<const N: usize>([f64; N]);
+
+impl<'de, const N: usize> Deserialize<'de> for Exact<N> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let v = Vec::<f64>::deserialize(d)?;
+        let len = v.len();
+        let expected = format!("an array of {N} numbers");
+        v.try_into()
+            .map(Exact)
+            .map_err(|_| serde::de::Error::invalid_length(len, &expected.as_str()))
+    }
+}
+
+fn pair<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<[f64; 2], D::Error> {
+    Exact::<2>::deserialize(d).map(|e| e.0)
+}
+
+fn optional_pair<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<[f64; 2]>, D::Error> {
+    Ok(Option::<Exact<2>>::deserialize(d)?.map(|e| e.0))
+}
+
+fn pairs<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Vec<[f64; 2]>, D::Error> {
+    Ok(Vec::<Exact<2>>::deserialize(d)?.into_iter().map(|e| e.0).collect())
+}
+
+/// A 2 × 2 matrix `[[a, b], [c, d]]`.
+fn matrix<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<[[f64; 2]; 2], D::Error> {
+    let rows = Vec::<Exact<2>>::deserialize(d)?;
+    let len = rows.len();
+    match rows.as_slice() {
+        [a, b] => Ok([a.0, b.0]),
+        _ => Err(serde::de::Error::invalid_length(
+            len,
+            &"a 2 × 2 matrix [[a, b], [c, d]]",
+        )),
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -499,19 +562,21 @@ pub fn estimated_memory(nx: u64, nz: u64, per_cell: u64) -> u64 {
 impl Scene {
     /// Reads, overrides and validates a scene file.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
-            path: path.to_path_buf(),
-            source: e,
-        })?;
+        let text = read_scene_text(path)?;
         Self::from_text(path, &text, overrides)
     }
 
     /// As [`Scene::load`], from text (`path` is used in messages).
     pub fn from_text(path: &Path, text: &str, overrides: &[String]) -> Result<Scene> {
         let (text, overridden) = apply_overrides(path, text, overrides)?;
+        check_tagged_array_lengths(path, &text, &overridden)?;
         let file: SceneFile = toml::from_str(&text).map_err(|e| {
             let (line, column) = e.span().map(|s| line_col(&text, s.start)).unzip();
             let field = e.span().and_then(|s| field_at(&text, s.start));
+            let mut message = e.message().trim().to_string();
+            if field.as_deref().is_some_and(|f| set_by_override(&overridden, f)) {
+                message.push_str(" (value set with --set)");
+            }
             Error::Scene {
                 location: SceneLocation {
                     file: path.to_path_buf(),
@@ -519,7 +584,7 @@ impl Scene {
                     column,
                     field,
                 },
-                message: e.message().trim().to_string(),
+                message,
             }
         })?;
         let mut v = Validator {
@@ -541,6 +606,140 @@ impl Scene {
             text,
         })
     }
+}
+
+/// The largest scene file read, in bytes. Scenes are a few kB of TOML;
+/// the limit keeps `vepic check /dev/zero` (or a large file named by
+/// mistake) from reading until memory runs out.
+pub const MAX_SCENE_BYTES: u64 = 16 << 20;
+
+/// Reads a scene file of at most [`MAX_SCENE_BYTES`] (also from a device
+/// or a pipe, which have no length to check first).
+fn read_scene_text(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let io = |e| Error::Io {
+        path: path.to_path_buf(),
+        source: e,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    file.take(MAX_SCENE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_SCENE_BYTES {
+        return Err(Error::Scene {
+            location: SceneLocation {
+                file: path.to_path_buf(),
+                line: None,
+                column: None,
+                field: None,
+            },
+            message: format!(
+                "the file is larger than {} MiB: not a scene (scenes are a few kB of TOML)",
+                MAX_SCENE_BYTES >> 20
+            ),
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let (line, column) = line_col_bytes(e.as_bytes(), e.utf8_error().valid_up_to());
+        Error::Scene {
+            location: SceneLocation {
+                file: path.to_path_buf(),
+                line: Some(line),
+                column: Some(column),
+                field: None,
+            },
+            message: "the file is not UTF-8 text".into(),
+        }
+    })
+}
+
+/// 1-based line and byte column of a byte offset into raw bytes.
+fn line_col_bytes(bytes: &[u8], offset: usize) -> (usize, usize) {
+    let before = &bytes[..offset.min(bytes.len())];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let column = before.len() - before.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1) + 1;
+    (line, column)
+}
+
+/// The lengths of the arrays inside geometry entries and boundary tables.
+/// Those are internally tagged (`shape = …`, `type = …`), which serde
+/// reads through a buffer without toml's positions, so a wrong length found
+/// there would be reported without its line: checked here first, on the
+/// document, with the field and the line.
+fn check_tagged_array_lengths(path: &Path, text: &str, overridden: &[String]) -> Result<()> {
+    let Ok(doc) = toml_edit::Document::parse(text.to_string()) else {
+        return Ok(()); // toml reports the syntax error with its position
+    };
+    let len = |v: &toml_edit::Value| v.as_array().map(toml_edit::Array::len);
+    let bad = |field: String, message: String| {
+        let (line, column) = locate(text, &field);
+        let mut message = message;
+        if set_by_override(overridden, &field) {
+            message.push_str(" (value set with --set)");
+        }
+        Error::Scene {
+            location: SceneLocation {
+                file: path.to_path_buf(),
+                line,
+                column,
+                field: Some(field),
+            },
+            message,
+        }
+    };
+    let pair_len = |field: String, v: &toml_edit::Value| -> Result<()> {
+        match len(v) {
+            Some(n) if n != 2 => Err(bad(
+                field,
+                format!("invalid length {n}, expected an array of 2 numbers"),
+            )),
+            _ => Ok(()),
+        }
+    };
+    if let Some(entries) = doc.get("geometry").and_then(toml_edit::Item::as_array_of_tables) {
+        for (k, t) in entries.iter().enumerate() {
+            for key in ["x", "z", "centre", "stress"] {
+                if let Some(v) = t.get(key).and_then(toml_edit::Item::as_value) {
+                    pair_len(format!("geometry.{k}.{key}"), v)?;
+                }
+            }
+            if let Some(vs) = t.get("vertices").and_then(toml_edit::Item::as_array) {
+                for (i, v) in vs.iter().enumerate() {
+                    if let Some(n) = len(v).filter(|&n| n != 2) {
+                        return Err(bad(
+                            format!("geometry.{k}.vertices"),
+                            format!("vertex {} has {n} coordinates, expected 2: [x, z]", i + 1),
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    if let Some(b) = doc.get("boundary").and_then(toml_edit::Item::as_table_like) {
+        for side in ["left", "right", "bottom", "top"] {
+            let Some(t) = b.get(side).and_then(toml_edit::Item::as_table_like) else {
+                continue;
+            };
+            if let Some(v) = t.get("centre").and_then(toml_edit::Item::as_value) {
+                pair_len(format!("boundary.{side}.centre"), v)?;
+            }
+            if let Some(g) = t.get("gradient").and_then(toml_edit::Item::as_array) {
+                let got = match g.len() {
+                    2 => g
+                        .iter()
+                        .find_map(|r| len(r).filter(|&n| n != 2))
+                        .map(|n| format!("a row of {n} numbers")),
+                    rows => Some(format!("{rows} rows")),
+                };
+                if let Some(got) = got {
+                    return Err(bad(
+                        format!("boundary.{side}.gradient"),
+                        format!("expected a 2 × 2 matrix [[a, b], [c, d]], got {got}"),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// 1-based line and column of a byte offset.
@@ -606,10 +805,27 @@ fn locate(text: &str, field: &str) -> (Option<usize>, Option<usize>) {
         return (None, None);
     };
     let mut item = doc.as_item();
+    // An entry of an array of tables, to look the next segment up in.
+    let mut entry: Option<&toml_edit::Table> = None;
     let mut span = None;
     for seg in field.split('.') {
+        if let Some(t) = entry.take() {
+            let Some(i) = t.get(seg) else { break };
+            if i.span().is_some() {
+                span = i.span();
+            }
+            item = i;
+            continue;
+        }
         let next = match (item, seg.parse::<usize>()) {
-            (toml_edit::Item::ArrayOfTables(a), Ok(i)) => a.get(i).map(|t| (None, t.span())),
+            (toml_edit::Item::ArrayOfTables(a), Ok(i)) => {
+                let Some(t) = a.get(i) else { break };
+                if t.span().is_some() {
+                    span = t.span();
+                }
+                entry = Some(t);
+                continue;
+            }
             (toml_edit::Item::Value(toml_edit::Value::Array(a)), Ok(i)) => a.get(i).map(|v| (None, v.span())),
             (toml_edit::Item::Value(toml_edit::Value::InlineTable(t)), _) => t.get(seg).map(|v| (None, v.span())),
             (it, _) => it.get(seg).map(|i| (Some(i), i.span())),
@@ -730,6 +946,24 @@ fn set_path(item: &mut toml_edit::Item, segs: &[&str], value: toml_edit::Value) 
     set_path(t.get_mut(seg).ok_or("unreachable")?, rest, value)
 }
 
+/// Whether `field` (a dotted path) is, or lies inside, one set by an
+/// override (the overrides' aliases resolved).
+fn set_by_override(overridden: &[String], field: &str) -> bool {
+    let resolved = |o: &String| -> String {
+        match o.rsplit_once('.') {
+            Some((head, last)) => match ALIASES.iter().find(|(a, _)| *a == last) {
+                Some((_, full)) => format!("{head}.{full}"),
+                None => o.clone(),
+            },
+            None => o.clone(),
+        }
+    };
+    overridden
+        .iter()
+        .map(resolved)
+        .any(|o| o == field || field.starts_with(&format!("{o}.")))
+}
+
 struct Validator<'a> {
     path: &'a Path,
     text: &'a str,
@@ -741,21 +975,7 @@ impl Validator<'_> {
     fn err(&self, field: &str, message: impl Into<String>) -> Error {
         let (line, column) = locate(self.text, field);
         let mut message = message.into();
-        let resolved = |o: &String| -> String {
-            match o.rsplit_once('.') {
-                Some((head, last)) => match ALIASES.iter().find(|(a, _)| *a == last) {
-                    Some((_, full)) => format!("{head}.{full}"),
-                    None => o.clone(),
-                },
-                None => o.clone(),
-            }
-        };
-        if self
-            .overridden
-            .iter()
-            .map(resolved)
-            .any(|o| o == field || field.starts_with(&format!("{o}.")))
-        {
+        if set_by_override(self.overridden, field) {
             message.push_str(" (value set with --set)");
         }
         Error::Scene {
@@ -1108,6 +1328,23 @@ impl Validator<'_> {
             None => None,
             Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &regions, &index, gravity)?),
         };
+        if let Some(a) = &analytic {
+            // No analytic solution here has yield: with a yield law the
+            // column is the response without failure (a probe could read a
+            // 37 % "error" that is the yield itself).
+            let yielding: Vec<String> = materials
+                .iter()
+                .filter(|m| m.yield_law.is_some())
+                .map(|m| format!("`{}`", m.name))
+                .collect();
+            if !yielding.is_empty() {
+                self.warnings.push(format!(
+                    "the {} solution has no yield but {} can yield: the `_analytic` values are the response without failure, exact only until a particle yields (the run's closing errors are split there)",
+                    a.name(),
+                    yielding.join(", ")
+                ));
+            }
+        }
 
         // Probes.
         let mut probes = Vec::new();
@@ -1202,10 +1439,32 @@ impl Validator<'_> {
                     index: n_tracers - 1,
                 }
             } else if let Some(r) = &pf.region {
-                Site::Region {
-                    x: self.range(&format!("{base}.region.x"), r.x)?,
-                    z: self.range(&format!("{base}.region.z"), r.z)?,
+                let x = self.range(&format!("{base}.region.x"), r.x)?;
+                let z = self.range(&format!("{base}.region.z"), r.z)?;
+                // The probe is a mean over the particles inside: a region
+                // that holds none at the start would read NaN every step.
+                let holds = (0..swarm.len())
+                    .filter(|&q| swarm.x[q] >= x[0] && swarm.x[q] <= x[1] && swarm.z[q] >= z[0] && swarm.z[q] <= z[1])
+                    .count();
+                if holds == 0 {
+                    let outside = x[1] < mx[0] || x[0] > mx[1] || z[1] < mz[0] || z[0] > mz[1];
+                    return Err(self.err(
+                        &format!("{base}.region"),
+                        if outside {
+                            format!(
+                                "the region lies outside the box [{}, {}] × [{}, {}]",
+                                mx[0], mx[1], mz[0], mz[1]
+                            )
+                        } else {
+                            format!(
+                                "the region holds no particle at the start: it is smaller than the particle spacing (about {:.3e} × {:.3e}); enlarge it or raise particles.per_cell",
+                                (mx[1] - mx[0]) / (nx as f64 * (target as f64).sqrt()),
+                                (mz[1] - mz[0]) / (nz as f64 * (target as f64).sqrt())
+                            )
+                        },
+                    ));
                 }
+                Site::Region { x, z }
             } else {
                 Site::Domain
             };

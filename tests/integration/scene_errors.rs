@@ -252,3 +252,102 @@ fn free_surface_and_topography_misuse_is_refused() {
     let (_, field, _) = error_of(&surface, &["time.stabilization=2.0"]);
     assert_eq!(field.as_deref(), Some("time.stabilization"));
 }
+
+#[test]
+fn extra_array_elements_are_refused_not_dropped() {
+    // An override, named as such.
+    let (line, field, msg) = error_of(GOOD, &["mesh.x=[0.0,1.0,2.0]"]);
+    assert_eq!(field.as_deref(), Some("mesh.x"), "{msg}");
+    assert_eq!(line, Some(4));
+    assert!(msg.contains("length 3") && msg.contains("2 numbers"), "{msg}");
+    assert!(msg.contains("--set"), "{msg}");
+    let (_, field, msg) = error_of(GOOD, &["physics.gravity=[0,-1,7]"]);
+    assert_eq!(field.as_deref(), Some("physics.gravity"), "{msg}");
+    // In the file: a pair, an optional pair, a polygon vertex, a matrix row.
+    let text = GOOD.replace("z = [0.0, 1.0]", "z = [0.0, 1.0, 5.0]");
+    let (line, field, _) = error_of(&text, &[]);
+    assert_eq!((line, field.as_deref()), (Some(5), Some("mesh.z")));
+    let probe = "[[probes]]\nname = \"v\"\nquantity = \"vx\"\npoint = [0.5, 0.5, 0.5]\n";
+    let (_, field, _) = error_of(&format!("{GOOD}{probe}"), &[]);
+    assert_eq!(field.as_deref(), Some("probes.0.point"));
+    let polygon =
+        "[[geometry]]\nshape = \"polygon\"\nmaterial = \"a\"\nvertices = [[0.1, 0.1], [0.9, 0.1, 3.0], [0.5, 0.9]]\n";
+    let text = format!("{GOOD}{polygon}");
+    let (line, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("geometry.1.vertices"), "{msg}");
+    assert_eq!(line, Some(line_of(&text, "vertices =")), "{msg}");
+    assert!(msg.contains("vertex 2 has 3"), "{msg}");
+    let text = GOOD.replace("material = \"a\"", "material = \"a\"\nstress = [1.0, 0.0, 0.0]");
+    let (line, field, _) = error_of(&text, &[]);
+    assert_eq!(
+        (line, field.as_deref()),
+        (Some(line_of(&text, "stress =")), Some("geometry.0.stress"))
+    );
+    let flow = "{ type = \"flow\", gradient = [[1.0, 0.0], [0.0, -1.0], [0.0, 0.0]] }";
+    let (_, field, msg) = error_of(&GOOD.replace("top = \"free_slip\"", &format!("top = {flow}")), &[]);
+    assert_eq!(field.as_deref(), Some("boundary.top.gradient"), "{msg}");
+    assert!(msg.contains("3 rows"), "{msg}");
+    // Too short was refused before and still is.
+    let (_, field, _) = error_of(GOOD, &["mesh.x=[1.0]"]);
+    assert_eq!(field.as_deref(), Some("mesh.x"));
+}
+
+#[test]
+fn region_probe_outside_the_box_or_holding_no_particle_is_refused() {
+    let region = |x: &str, z: &str| {
+        format!("{GOOD}[[probes]]\nname = \"r\"\nquantity = \"vx\"\nregion = {{ x = {x}, z = {z} }}\n")
+    };
+    let (line, field, msg) = error_of(&region("[2.0, 3.0]", "[0.0, 1.0]"), &[]);
+    assert_eq!(field.as_deref(), Some("probes.0.region"), "{msg}");
+    assert!(line.is_some());
+    assert!(msg.contains("outside the box"), "{msg}");
+    // 8 × 8 elements of 16 particles: a spacing of 1/32; this is 1e-4 wide.
+    let (_, field, msg) = error_of(&region("[0.5, 0.5001]", "[0.5, 0.5001]"), &[]);
+    assert_eq!(field.as_deref(), Some("probes.0.region"), "{msg}");
+    assert!(msg.contains("no particle") && msg.contains("per_cell"), "{msg}");
+    // One that holds particles loads.
+    Scene::from_text(Path::new("r.toml"), &region("[0.25, 0.75]", "[0.25, 0.75]"), &[]).unwrap();
+}
+
+#[test]
+fn analytic_solution_without_yield_is_marked_on_a_yielding_scene() {
+    let path = crate::common::scene_path("maxwell-shear.toml");
+    let plain = Scene::load(&path, &[]).unwrap();
+    assert!(
+        plain.warnings.iter().all(|w| !w.contains("yield")),
+        "{:?}",
+        plain.warnings
+    );
+    let s = Scene::load(&path, &["materials.layer.yield={ cohesion = 1.0 }".into()]).unwrap();
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("maxwell_shear") && w.contains("no yield") && w.contains("`layer`")),
+        "{:?}",
+        s.warnings
+    );
+}
+
+#[test]
+fn scene_files_are_read_up_to_a_size_limit() {
+    // An endless device: refused after the limit instead of filling memory.
+    match Scene::load(Path::new("/dev/zero"), &[]) {
+        Err(Error::Scene { location, message }) => {
+            assert_eq!(location.file, Path::new("/dev/zero"));
+            assert!(message.contains("larger than 16 MiB"), "{message}");
+        }
+        Err(e) => panic!("not a scene error: {e}"),
+        Ok(_) => panic!("/dev/zero loaded"),
+    }
+    // Not UTF-8: the line where it stops being text.
+    let path = std::env::temp_dir().join(format!("vepic-latin1-{}.toml", std::process::id()));
+    std::fs::write(&path, b"title = \"t\"\nunits = \"caf\xe9\"\n").unwrap();
+    match Scene::load(&path, &[]) {
+        Err(Error::Scene { location, message }) => {
+            assert_eq!(location.line, Some(2), "{message}");
+            assert!(message.contains("UTF-8"), "{message}");
+        }
+        other => panic!("{:?}", other.err().map(|e| e.to_string())),
+    }
+    std::fs::remove_file(&path).ok();
+}
