@@ -62,6 +62,23 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// An output file cannot be created (a missing folder, no permission).
+    #[error("cannot create {path}: {source}")]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing to an output file failed (a full disk).
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Output paths that would destroy an input or each other.
+    #[error("{path}: {message}")]
+    Output { path: PathBuf, message: String },
     /// A step failed.
     #[error("step {step} (t = {time:.6e}), {phase}: {message}")]
     Run {
@@ -75,7 +92,10 @@ pub enum Error {
 impl Error {
     /// Whether the error is the user's input (exit status 2) rather than a failed run (1).
     pub fn is_input_error(&self) -> bool {
-        matches!(self, Error::Scene { .. } | Error::Io { .. })
+        matches!(
+            self,
+            Error::Scene { .. } | Error::Io { .. } | Error::Create { .. } | Error::Output { .. }
+        )
     }
 }
 

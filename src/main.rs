@@ -14,8 +14,8 @@ use clap::{Parser, Subcommand};
 use vepic::scene::Scene;
 use vepic::{Error, Model};
 
-/// The default scene of the headless binary, shipped inside it.
-#[cfg(not(feature = "gui"))]
+/// The default scene of the headless binary (and of the window's binary
+/// where there is no display), shipped inside it.
 const DEFAULT_SCENE: &str = include_str!("../scenes/compression-viscous.toml");
 
 #[derive(Parser)]
@@ -216,7 +216,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             if e.chain().any(|c| c.is::<Interrupted>()) {
                 return ExitCode::from(130);
             }
@@ -226,6 +226,24 @@ fn main() -> ExitCode {
             ExitCode::from(if input { 2 } else { 1 })
         }
     }
+}
+
+/// The error and its causes, `: `-separated, each once: many errors (the
+/// OS's, the Rerun SDK's) repeat their source in their own message, which
+/// `{:#}` would print again.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if text.contains(&s) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&s);
+    }
+    text
 }
 
 #[cfg(feature = "rerun")]
@@ -239,18 +257,32 @@ fn record_input_error(_: &(dyn std::error::Error + 'static)) -> bool {
     false
 }
 
-/// Without a command: the window, in builds with it.
+/// Without a command: the window, in builds with it, where there is a
+/// display to open it on; else the default scene headless.
 #[cfg(feature = "gui")]
 fn run_default() -> anyhow::Result<()> {
+    let no_display = cfg!(all(unix, not(target_os = "macos")))
+        && ["DISPLAY", "WAYLAND_DISPLAY"]
+            .iter()
+            .all(|v| std::env::var_os(v).is_none_or(|s| s.is_empty()));
+    if no_display {
+        eprintln!("vepic: no display (neither DISPLAY nor WAYLAND_DISPLAY is set), so no window.");
+        return run_default_headless();
+    }
     vepic::gui::run(vepic::gui::Startup::default(), vepic::gui::default_recorder())
 }
 
 /// Without a command and without the window: the default scene headless.
 #[cfg(not(feature = "gui"))]
 fn run_default() -> anyhow::Result<()> {
+    run_default_headless()
+}
+
+fn run_default_headless() -> anyhow::Result<()> {
     eprintln!("vepic: no command given; running the default scene (the paper's §4 viscous compression test) headless.");
     eprintln!("       `vepic --help` lists the commands.");
     let scene = Scene::from_text(Path::new("scenes/compression-viscous.toml"), DEFAULT_SCENE, &[])?;
+    install_signal_handler();
     run_scene(scene, None, None, None, None, false)
 }
 
@@ -305,8 +337,99 @@ fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
 fn run(args: &RunArgs) -> anyhow::Result<()> {
     let scene = Scene::load(&args.scene, &args.set)?;
     let record = record_plan(args)?;
+    check_outputs(&args.scene, args.csv.as_deref(), record_path(&record))?;
     install_signal_handler();
     run_scene(scene, args.steps, args.until, args.csv.as_deref(), record, args.quiet)
+}
+
+/// What identifies a file: its device and inode where it exists (on
+/// Unix, so hard links and symbolic links compare equal), and its
+/// canonical path (of its folder, where it does not exist yet).
+#[derive(PartialEq)]
+struct FileIdentity {
+    inode: Option<(u64, u64)>,
+    path: PathBuf,
+}
+
+fn file_identity(p: &Path) -> FileIdentity {
+    #[cfg(unix)]
+    let inode = std::fs::metadata(p).ok().map(|m| {
+        use std::os::unix::fs::MetadataExt;
+        (m.dev(), m.ino())
+    });
+    #[cfg(not(unix))]
+    let inode = None;
+    let path = std::fs::canonicalize(p).unwrap_or_else(|_| {
+        let parent = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let parent = std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf());
+        p.file_name().map_or(parent.clone(), |n| parent.join(n))
+    });
+    FileIdentity { inode, path }
+}
+
+fn same_file(a: &FileIdentity, b: &FileIdentity) -> bool {
+    a.inode.is_some() && a.inode == b.inode || a.path == b.path
+}
+
+/// Refuses outputs that would overwrite the scene or each other, and
+/// checks that each can be opened for writing, before any is created: so
+/// a bad `--record` path cannot leave a truncated CSV behind, and nothing
+/// is truncated by a run that could not start.
+fn check_outputs(scene: &Path, csv: Option<&Path>, record: Option<&Path>) -> anyhow::Result<()> {
+    let input = file_identity(scene);
+    let outputs: Vec<(&str, &Path)> = [("--csv", csv), ("--record", record)]
+        .into_iter()
+        .filter_map(|(flag, p)| p.map(|p| (flag, p)))
+        .collect();
+    let ids: Vec<FileIdentity> = outputs.iter().map(|(_, p)| file_identity(p)).collect();
+    for (k, ((flag, p), id)) in outputs.iter().zip(&ids).enumerate() {
+        if same_file(id, &input) {
+            return Err(Error::Output {
+                path: p.to_path_buf(),
+                message: format!("{flag} names the scene file being run; it would be overwritten"),
+            }
+            .into());
+        }
+        for ((other, _), other_id) in outputs.iter().zip(&ids).take(k) {
+            if same_file(id, other_id) {
+                return Err(Error::Output {
+                    path: p.to_path_buf(),
+                    message: format!("{other} and {flag} name the same file; give each its own"),
+                }
+                .into());
+            }
+        }
+    }
+    // Open without truncating; a file made here only to try is removed.
+    for (_, p) in &outputs {
+        let existed = std::fs::symlink_metadata(p).is_ok();
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(p)
+            .map_err(|source| Error::Create {
+                path: p.to_path_buf(),
+                source,
+            })?;
+        if !existed {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(feature = "rerun")]
+fn record_path(plan: &RecordPlan) -> Option<&Path> {
+    plan.as_ref().map(|(p, _)| p.as_path())
+}
+
+#[cfg(not(feature = "rerun"))]
+fn record_path(_: &RecordPlan) -> Option<&Path> {
+    None
 }
 
 #[cfg(feature = "rerun")]
@@ -337,6 +460,17 @@ fn record_plan(args: &RunArgs) -> anyhow::Result<RecordPlan> {
 #[cfg(not(feature = "rerun"))]
 fn record_plan(_: &RunArgs) -> anyhow::Result<RecordPlan> {
     Ok(None)
+}
+
+/// A probe's comparison with its analytic value over a run.
+#[derive(Clone, Default)]
+struct ProbeError {
+    /// Largest relative error over the steps where the probe could be read.
+    max_relative: f64,
+    /// The same before the first yielding step (analytic solutions have no yield).
+    before_yield: f64,
+    /// The first step at which the probe read NaN, and why.
+    nan_from: Option<(u64, String)>,
 }
 
 fn run_scene(
@@ -403,7 +537,11 @@ fn run_scene(
         );
         b
     };
-    let mut errors = vec![(0.0f64, 0.0f64); model.probes.len()];
+    let mut errors = vec![ProbeError::default(); model.probes.len()];
+    // None of the analytic solutions has yield (the scene warns): with a
+    // yield law their errors are split at the first yielding step.
+    let analytic_without_yield = model.materials.iter().any(|m| m.yield_law.is_some());
+    let mut first_yield: Option<u64> = None;
     let mut last = None;
     let t0 = std::time::Instant::now();
     // A failed step or output ends the loop with the error kept, so the
@@ -434,11 +572,33 @@ fn run_scene(
             // Shown even with --quiet: an accepted step that did not converge.
             bar.suspend(|| eprintln!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
         }
+        if analytic_without_yield && first_yield.is_none() && r.nonlinear.yielding > 0 {
+            first_yield = Some(r.step);
+        }
         for (k, e) in errors.iter_mut().enumerate() {
+            let v = r.probes[k];
+            if v.is_nan() && e.nan_from.is_none() {
+                // Once, when it starts: the CSV column reads NaN from here.
+                let why = vepic::probe::unreadable(&model, &model.probes[k]).unwrap_or_else(|| "it reads NaN".into());
+                bar.suspend(|| {
+                    eprintln!(
+                        "warning: step {} (t = {:.6e}): probe `{}` cannot be read from this step on: {why}",
+                        r.step, r.time, model.probes[k].name
+                    )
+                });
+                e.nan_from = Some((r.step, why));
+            }
             if let Some(a) = r.analytic[k] {
-                let err = (r.probes[k] - a).abs();
-                e.0 = e.0.max(err);
-                e.1 = e.1.max(if a != 0.0 { err / a.abs() } else { err });
+                let err = (v - a).abs();
+                let rel = if a != 0.0 { err / a.abs() } else { err };
+                // f64::max would skip a NaN: an unreadable probe is kept
+                // out of the maximum and reported on its own.
+                if !rel.is_nan() {
+                    e.max_relative = e.max_relative.max(rel);
+                    if first_yield.is_none() {
+                        e.before_yield = e.before_yield.max(rel);
+                    }
+                }
             }
         }
         if let Some(w) = writer.as_mut()
@@ -482,16 +642,36 @@ fn run_scene(
         );
         if let Some(r) = last {
             for (k, p) in model.probes.iter().enumerate() {
-                match r.analytic[k] {
-                    Some(a) => println!(
-                        "  {} = {:.6e} (analytic {:.6e}); max relative error over the run {:.3} %",
-                        p.name,
-                        r.probes[k],
-                        a,
-                        100.0 * errors[k].1
-                    ),
-                    None => println!("  {} = {:.6e}", p.name, r.probes[k]),
+                let e = &errors[k];
+                let mut line = match r.analytic[k] {
+                    Some(a) => {
+                        let over = if e.nan_from.is_some() {
+                            "the steps it could be read"
+                        } else {
+                            "the run"
+                        };
+                        format!(
+                            "  {} = {:.6e} (analytic {a:.6e}); max relative error over {over} {:.3} %",
+                            p.name,
+                            r.probes[k],
+                            100.0 * e.max_relative
+                        )
+                    }
+                    None => format!("  {} = {:.6e}", p.name, r.probes[k]),
+                };
+                if r.analytic[k].is_some() && analytic_without_yield {
+                    line.push_str(&match first_yield {
+                        Some(s) => format!(
+                            "; the analytic solution has no yield: {:.3} % before the first yield at step {s}",
+                            100.0 * e.before_yield
+                        ),
+                        None => "; the analytic solution has no yield (nothing yielded)".to_string(),
+                    });
                 }
+                if let Some((s, why)) = &e.nan_from {
+                    line.push_str(&format!("; NaN from step {s} on: {why}"));
+                }
+                println!("{line}");
             }
         }
     }

@@ -19,11 +19,14 @@ impl CsvWriter {
     /// statistics, then one column per probe and `<probe>_analytic` where the
     /// probe has an analytic value.
     pub fn create(path: &Path, model: &Model) -> Result<CsvWriter> {
-        let io = |e| Error::Io {
+        let io = |e| Error::Write {
             path: path.to_path_buf(),
             source: e,
         };
-        let file = std::fs::File::create(path).map_err(io)?;
+        let file = std::fs::File::create(path).map_err(|e| Error::Create {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
         let mut out = std::io::BufWriter::new(file);
         let mut header = String::from(
             "step,time,dt,wall_s,pressure_iterations,divergence_residual,nonlinear_iterations,nonlinear_residual,nonlinear_converged,yielding,particles,added,removed,max_speed,particle_s,assembly_s,factorisation_s,solve_s,history_s,advection_s,population_s",
@@ -85,7 +88,7 @@ impl CsvWriter {
                 }
             }
         }
-        let io = |e| Error::Io {
+        let io = |e| Error::Write {
             path: self.path.clone(),
             source: e,
         };

@@ -147,7 +147,31 @@ pub fn evaluate_all(model: &Model, time: f64) -> (Vec<f64>, Vec<Option<f64>>) {
     (values, analytic)
 }
 
-/// One probe's value (NaN where it cannot be read, e.g. a tracer that left the box).
+/// Why `probe` cannot be read now (its value is then NaN), or `None`
+/// where it can: a tracer that left the box through an open side, a region
+/// the particles have all left.
+pub fn unreadable(model: &Model, probe: &Probe) -> Option<String> {
+    match probe.site {
+        Site::Tracer { index, .. } => {
+            let t = model.tracers.get(index)?;
+            (!t.inside).then(|| {
+                format!(
+                    "its tracer left the box (at ({:.4e}, {:.4e})) and is no longer followed",
+                    t.x, t.z
+                )
+            })
+        }
+        Site::Region { x, z } => {
+            let s = &model.swarm;
+            let empty = !(0..s.len()).any(|p| s.x[p] >= x[0] && s.x[p] <= x[1] && s.z[p] >= z[0] && s.z[p] <= z[1]);
+            empty.then(|| "no particle is left in its region".to_string())
+        }
+        _ => None,
+    }
+}
+
+/// One probe's value (NaN where it cannot be read, e.g. a tracer that left
+/// the box: [`unreadable`] says why).
 pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
     let mesh = &model.mesh;
     match probe.site {
@@ -280,7 +304,7 @@ fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
         Quantity::Vz => mesh.interpolate_vector(vel, loc).1,
         Quantity::Speed => {
             let v = mesh.interpolate_vector(vel, loc);
-            (v.0 * v.0 + v.1 * v.1).sqrt()
+            v.0.hypot(v.1)
         }
         Quantity::Pressure => model.solution.pressure[loc.element],
         Quantity::StrainRate => {

@@ -769,7 +769,8 @@ impl Model {
         self.solution
             .velocity
             .chunks_exact(2)
-            .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+            // hypot: `sqrt(vx² + vz²)` overflows to infinity above 1.3e154.
+            .map(|v| v[0].hypot(v[1]))
             .fold(0.0, f64::max)
     }
 

@@ -167,3 +167,199 @@ fn every_scene_in_scenes_checks_and_steps() {
     }
     assert!(n >= 3);
 }
+
+/// The compression scene with one more probe: a tracer just inside the
+/// open right side, which the outflow carries out of the box in a few steps.
+fn scene_with_leaving_tracer() -> std::path::PathBuf {
+    let path = tmp("leaving.toml");
+    let text = std::fs::read_to_string(scene_path("compression-viscous.toml")).unwrap();
+    let probe = "\n[[probes]]\nname = \"vx_edge\"\nquantity = \"vx\"\ntracer = [0.9995, 0.5]\nanalytic = true\n";
+    std::fs::write(&path, format!("{text}{probe}")).unwrap();
+    path
+}
+
+#[test]
+fn a_tracer_leaving_the_box_is_reported_and_not_skipped() {
+    let csv = tmp("leaving.csv");
+    let out = vepic()
+        .arg("run")
+        .arg(scene_with_leaving_tracer())
+        .args(["--steps", "10", "--set", "mesh.nx=8", "--set", "mesh.nz=8", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("probe `vx_edge`")).collect();
+    assert_eq!(warnings.len(), 1, "one warning, when it starts: {err}");
+    assert!(warnings[0].contains("left the box"), "{err}");
+    // The CSV says NaN from that step on; the summary says so too instead
+    // of a maximum that skipped the NaN steps.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let k = header.iter().position(|&c| c == "vx_edge").unwrap();
+    let first_nan = text
+        .lines()
+        .skip(1)
+        .position(|l| l.split(',').nth(k) == Some("NaN"))
+        .expect("the tracer left within 10 steps")
+        + 1;
+    assert!(warnings[0].contains(&format!("step {first_nan} ")), "{err}");
+    let summary = String::from_utf8_lossy(&out.stdout);
+    let line = summary.lines().find(|l| l.contains("vx_edge")).unwrap();
+    assert!(
+        line.contains(&format!("NaN from step {first_nan} on")) && line.contains("could be read"),
+        "{line}"
+    );
+}
+
+#[test]
+fn an_overflowing_speed_is_not_a_zero_velocity() {
+    // |v| = 2e154: vx² overflows (above 1.3e154), the speed does not.
+    let csv = tmp("fast.csv");
+    let out = vepic()
+        .arg("run")
+        .arg(scene_path("maxwell-shear.toml"))
+        .args([
+            "--steps",
+            "1",
+            "-q",
+            "--set",
+            "boundary.top={ type = \"velocity\", vx = 2e154, vz = 0.0, until = 1.0 }",
+            "--csv",
+        ])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("velocity is zero"), "{err}");
+    assert!(out.status.success(), "{err}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let k = header.iter().position(|&c| c == "max_speed").unwrap();
+    let speed: f64 = text.lines().nth(1).unwrap().split(',').nth(k).unwrap().parse().unwrap();
+    assert!((speed / 2e154 - 1.0).abs() < 1e-9, "{speed}");
+}
+
+#[test]
+fn csv_onto_the_scene_file_is_refused_and_the_scene_kept() {
+    let scene = tmp("own.toml");
+    let text = std::fs::read_to_string(scene_path("compression-viscous.toml")).unwrap();
+    std::fs::write(&scene, &text).unwrap();
+    // The same file by other names too: another path, a hard link.
+    let alias = tmp("./own.toml");
+    let link = tmp("own-link.toml");
+    std::fs::remove_file(&link).ok();
+    std::fs::hard_link(&scene, &link).unwrap();
+    for csv in [&scene, &alias, &link] {
+        let out = vepic()
+            .arg("run")
+            .arg(&scene)
+            .args(["--steps", "1", "-q", "--csv"])
+            .arg(csv)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--csv") && err.contains("scene file"), "{err}");
+        assert_eq!(std::fs::read_to_string(&scene).unwrap(), text);
+    }
+}
+
+#[test]
+fn os_errors_are_printed_once_and_write_failures_say_write() {
+    let out = vepic().args(["check", "/nonexistent/scene.toml"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert!(err.contains("cannot read /nonexistent/scene.toml"), "{err}");
+    // /dev/full opens and refuses every write.
+    let out = vepic()
+        .arg("run")
+        .arg(scene_path("compression-viscous.toml"))
+        .args([
+            "--steps",
+            "1",
+            "-q",
+            "--set",
+            "mesh.nx=4",
+            "--set",
+            "mesh.nz=4",
+            "--csv",
+            "/dev/full",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot write /dev/full") && !err.contains("cannot read"),
+        "{err}"
+    );
+    assert_eq!(err.matches("No space left on device").count(), 1, "{err}");
+    // A CSV in a missing folder: it cannot be created (bad input).
+    let out = vepic()
+        .arg("run")
+        .arg(scene_path("compression-viscous.toml"))
+        .args(["--steps", "1", "-q", "--csv"])
+        .arg(tmp("no-such-folder").join("x.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot create"));
+}
+
+#[test]
+fn check_refuses_an_endless_file() {
+    let out = vepic().args(["check", "/dev/zero"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("larger than 16 MiB"));
+}
+
+#[test]
+fn a_yield_law_marks_the_analytic_solution() {
+    let yield_law = "materials.layer.yield={ cohesion = 1.0 }";
+    let out = vepic()
+        .arg("check")
+        .arg(scene_path("maxwell-shear.toml"))
+        .args(["--set", yield_law])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("warning: the maxwell_shear solution has no yield"), "{s}");
+    // The run's summary gives the error before the first yield apart.
+    let out = vepic()
+        .arg("run")
+        .arg(scene_path("maxwell-shear.toml"))
+        .args(["--set", yield_law])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = String::from_utf8_lossy(&out.stdout);
+    let line = s.lines().find(|l| l.contains("tau_xz =")).unwrap();
+    assert!(
+        line.contains("no yield") && line.contains("before the first yield at step"),
+        "{line}"
+    );
+}
+
+/// Without a display the window's binary runs the default scene headless
+/// instead of failing to open a window.
+#[cfg(feature = "gui")]
+#[test]
+fn no_display_runs_the_default_scene_headless() {
+    use std::io::BufRead;
+    let mut child = vepic()
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    let first = lines.next().unwrap().unwrap();
+    let second = lines.next().unwrap().unwrap();
+    child.kill().ok();
+    child.wait().ok();
+    assert!(first.contains("no display"), "{first}");
+    assert!(second.contains("running the default scene"), "{second}");
+}
