@@ -239,17 +239,27 @@ impl Recorder {
         if options.max_particles == Some(0) {
             return Err(opt_err("--record-particles must be at least 1"));
         }
+        let create_err = |source: rerun::RecordingStreamError| RecordError::Create {
+            path: path.to_path_buf(),
+            source: Box::new(source),
+        };
+        // No footer: the file sink's footer is an index with one row per
+        // chunk over every component column (about 1.5 kB a chunk), kept in
+        // memory until the file closes. Each flushed step is some 20 chunks,
+        // so a recording grew the process by 30 kB a step (3 GB over
+        // 100,000 steps). Without it the file is still a complete .rrd,
+        // read from the start like a stream; `rerun rrd optimize` adds the
+        // index afterwards.
+        let sink = rerun::sink::FileSink::with_options(path, rerun::sink::FileSinkOptions { write_footer: false })
+            .map_err(|e| create_err(e.into()))?;
         // `enabled(true)`: a RERUN=off in the environment must not silently
         // turn an explicit --record into an empty file.
         let rec = rerun::RecordingStreamBuilder::new("vepic")
             .recording_name(scene.title.clone())
             .enabled(true)
             .with_blueprint(blueprint(scene))
-            .save(path)
-            .map_err(|source| RecordError::Create {
-                path: path.to_path_buf(),
-                source: Box::new(source),
-            })?;
+            .set_sinks((sink,))
+            .map_err(create_err)?;
         let time_scale = time_scale_for(scene.spec.time.end);
         let probes = scene
             .spec

@@ -394,3 +394,129 @@ fn recorder_api_records_yield_classes() {
     assert_eq!(rows.iter().filter(|r| r.get("positions").is_some()).count(), steps);
     assert!(rows.iter().any(|r| r.get("classes") == Some("0,1")), "{rows:?}");
 }
+
+#[test]
+fn a_bad_record_path_leaves_an_existing_csv_alone() {
+    let csv = tmp("kept.csv");
+    std::fs::write(&csv, "rows of an earlier run\n").unwrap();
+    let out = small_compression()
+        .args(["--steps", "1", "--csv"])
+        .arg(&csv)
+        .arg("--record")
+        .arg(tmp("no-such-folder").join("out.rrd"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "rows of an earlier run\n");
+    // Nor is a new CSV left behind.
+    let fresh = tmp("never.csv");
+    std::fs::remove_file(&fresh).ok();
+    let out = small_compression()
+        .args(["--steps", "1", "--csv"])
+        .arg(&fresh)
+        .arg("--record")
+        .arg(tmp("no-such-folder").join("out.rrd"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!fresh.exists());
+}
+
+#[test]
+fn csv_and_record_onto_one_file_or_the_scene_are_refused() {
+    let both = tmp("both.out");
+    let out = small_compression()
+        .args(["--steps", "1", "--csv"])
+        .arg(&both)
+        .arg("--record")
+        .arg(&both)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--csv and --record name the same file"), "{err}");
+    assert!(!both.exists(), "nothing written");
+    let scene = tmp("scene.toml");
+    let text = std::fs::read_to_string(scene_path("compression-viscous.toml")).unwrap();
+    std::fs::write(&scene, &text).unwrap();
+    let out = vepic()
+        .arg("run")
+        .arg(&scene)
+        .args(["--steps", "1", "-q", "--record"])
+        .arg(&scene)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(&scene).unwrap(), text);
+}
+
+/// Resident memory of a process in bytes (VmRSS of /proc/<pid>/status).
+fn rss_bytes(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let kb: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap();
+    kb * 1024
+}
+
+/// Runs the rotation scene at 16² recording every step (10 particles) and
+/// returns the RSS growth per step of the child between `from` and `to`
+/// steps (counted in its CSV).
+fn recorded_rss_per_step(from: usize, to: usize) -> f64 {
+    let rrd = tmp("soak.rrd");
+    let csv = tmp("soak.csv");
+    std::fs::remove_file(&csv).ok();
+    let mut child = vepic()
+        .arg("run")
+        .arg(scene_path("rotation.toml"))
+        .args(["--set", "time.end=1e9", "-q", "--record-particles", "10", "--record"])
+        .arg(&rrd)
+        .arg("--csv")
+        .arg(&csv)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let steps = || std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count().saturating_sub(1));
+    let wait_for = |n: usize, child: &mut std::process::Child| {
+        let t0 = Instant::now();
+        while steps() < n {
+            assert!(t0.elapsed() < Duration::from_secs(120), "the run is too slow");
+            assert!(child.try_wait().unwrap().is_none(), "the run ended by itself");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        (steps(), rss_bytes(child.id()))
+    };
+    let (s0, r0) = wait_for(from, &mut child);
+    let (s1, r1) = wait_for(to, &mut child);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let per_step = (r1 as f64 - r0 as f64) / (s1 - s0) as f64;
+    eprintln!("RSS {r0} B at step {s0}, {r1} B at step {s1}: {per_step:.0} B per step");
+    per_step
+}
+
+/// A recording's memory stays bounded: the file sink's footer index (a row
+/// per chunk, some 20 chunks per flushed step) grew the process by 28–29 kB
+/// per step (RSS 24 → 100 MB over 3000 steps). Measured without it: 250–280
+/// B per step between steps 300 and 1500 (allocator warm-up; 84 B per step
+/// over 6000 steps). About 7 s.
+#[test]
+fn recording_memory_does_not_grow_with_the_steps() {
+    let per_step = recorded_rss_per_step(300, 1500);
+    assert!(per_step < 850.0, "RSS grows by {per_step:.0} B per recorded step");
+    std::fs::remove_file(tmp("soak.rrd")).ok();
+}
+
+/// The same over 100,000 steps (10–18 minutes here; a 2.8 GB file in the
+/// temporary folder). Measured: RSS 15.0 MB at step 1126, 15.3 MB at step
+/// 75,039, peak 15.4 MB: 3 B per step (before: 29 kB per step, about 3 GB).
+#[test]
+#[ignore]
+fn recording_memory_soak_100k_steps() {
+    let per_step = recorded_rss_per_step(1000, 100_000);
+    assert!(per_step < 10.0, "RSS grows by {per_step:.0} B per recorded step");
+    std::fs::remove_file(tmp("soak.rrd")).ok();
+}
