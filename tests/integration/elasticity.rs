@@ -291,7 +291,7 @@ fn deborah_number_moves_the_response_between_limits() {
     // h = η = 1): the viscous limit ηV/h = 0.1 to 4.5e-5 at De = 0.1, the
     // elastic μVT/h = 0.01 to 4.8 % at De = 10 (the layer relaxes that much
     // while it is loaded).
-    for (mu, de, bound) in [("10", 0.1, 3e-4), ("0.1", 10.0, 1.8e-3)] {
+    for (mu, de, bound) in [("10", 0.1f64, 3e-4), ("0.1", 10.0, 1.8e-3)] {
         let (_, reports) = run("deborah.toml", &[&format!("materials.layer.mu={mu}")]);
         let v = at_release(&reports);
         let exact = 0.1 * -(-1.0 / de).exp_m1();
