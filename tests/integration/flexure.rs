@@ -23,7 +23,7 @@ fn plate_flexure_matches_thin_plate_theory() {
     assert!(rel(w_load) < 0.02, "w_load {w_load:?}");
     assert!(rel(x_bulge) < 0.02, "x_bulge {x_bulge:?}");
     assert!(rel(w_bulge) < 0.07, "w_bulge {w_bulge:?}");
-    assert!(rel(w_1) < 0.005, "w_1 {w_1:?}");
+    assert!(rel(w_1) < 0.0035, "w_1 {w_1:?}");
     // Steady: the final row is the answer.
     let before = &reports[reports.len() - 5];
     assert!((before.probes[0] - last.probes[0]).abs() < 1e-3 * w_load.1.abs());
@@ -31,7 +31,7 @@ fn plate_flexure_matches_thin_plate_theory() {
 
 /// A layered column at rest under a free surface, on an open-hydrostatic
 /// base, stays at rest: the base traction balances the column's weight and
-/// the topography stays zero. Measured: max speed 4.6e-16, |h| 4.0e-16.
+/// the topography stays zero. Measured: max speed 2.4e-15, |h| 4.8e-16.
 #[test]
 fn layered_column_on_an_open_base_stays_at_rest() {
     let scene = load(
@@ -45,8 +45,10 @@ fn layered_column_on_an_open_base_stays_at_rest() {
         worst = worst.max(r.max_speed);
     }
     let h = model.topography.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    assert!(worst < 1e-12, "max speed {worst:e}");
-    assert!(h < 1e-12, "topography {h:e}");
+    println!("max speed {worst:.2e}, topography {h:.2e}");
+    // Round-off (the velocity scale ρ g H²/η is about 1): 4× and 20× the measured.
+    assert!(worst < 1e-14, "max speed {worst:e}");
+    assert!(h < 1e-14, "topography {h:e}");
 }
 
 /// Without the backward-Euler weight of the free surface, a step longer than

@@ -61,12 +61,14 @@ dt_max = 1e-3
 }
 
 /// Interface on a node line: Q1 holds the kinked profile exactly. Measured
-/// max nodal error 1e-12 or less for both orderings of the layers.
+/// max nodal error 1.5e-13 (stiff base) and 1.3e-12 (soft base): round-off
+/// of the 1e6 contrast.
 #[test]
 fn jump_on_a_node_line_is_exact() {
     for (e1, e2) in [(1e6, 1.0), (1.0, 1e6)] {
         let (_, err) = layered(0.5, e1, e2, 16);
-        assert!(err < 1e-9, "η1 = {e1}, η2 = {e2}: max error {err}");
+        println!("η1 = {e1:e}, η2 = {e2:e}: max nodal error {err:.2e}");
+        assert!(err < 4e-12, "η1 = {e1}, η2 = {e2}: max error {err}");
     }
 }
 
@@ -142,5 +144,6 @@ dt_max = 0.1
     model.solve().unwrap();
     let v = model.max_speed();
     println!("max speed {v:.3e}");
-    assert!(v < 1e-9, "max speed {v}");
+    // Round-off: 20× the measured.
+    assert!(v < 1e-14, "max speed {v}");
 }
