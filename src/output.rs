@@ -26,7 +26,7 @@ impl CsvWriter {
         let file = std::fs::File::create(path).map_err(io)?;
         let mut out = std::io::BufWriter::new(file);
         let mut header = String::from(
-            "step,time,dt,wall_s,pressure_iterations,divergence_residual,nonlinear_iterations,nonlinear_residual,nonlinear_converged,yielding,particles,added,removed,max_speed,particle_s,assembly_s,factorisation_s,solve_s,history_s,advection_s,population_s",
+            "step,time,dt,wall_s,pressure_iterations,divergence_residual,pressure_stalled,nonlinear_iterations,nonlinear_residual,nonlinear_converged,yielding,particles,added,removed,max_speed,particle_s,assembly_s,factorisation_s,solve_s,history_s,advection_s,population_s",
         );
         for p in &model.probes {
             header.push(',');
@@ -48,13 +48,14 @@ impl CsvWriter {
     /// Appends one step and flushes it to disk.
     pub fn write(&mut self, model: &Model, r: &StepReport) -> Result<()> {
         let mut row = format!(
-            "{},{:.12e},{:.6e},{:.6e},{},{:.3e},{},{:.3e},{},{},{},{},{},{:.6e}",
+            "{},{:.12e},{:.6e},{:.6e},{},{:.3e},{},{},{:.3e},{},{},{},{},{},{:.6e}",
             r.step,
             r.time,
             r.dt,
             r.times.total,
             r.stokes.pressure_iterations,
             r.stokes.divergence_residual,
+            u8::from(r.stokes.stalled),
             r.nonlinear.iterations,
             r.nonlinear.residual,
             u8::from(r.nonlinear.converged),

@@ -81,7 +81,9 @@ pub struct NonlinearSettings {
     /// Bound on the relative residual of the last iterate.
     pub residual_tolerance: f64,
     pub max_iterations: usize,
-    /// Stop the run when a step does not converge (else it is reported and accepted).
+    /// Stop the run when a step does not converge: its nonlinear loop, or
+    /// its last pressure iteration stalled short of the divergence tolerance
+    /// (else it is reported as a warning and accepted).
     pub strict: bool,
     /// Lower bound on any effective viscosity at yield.
     pub viscosity_floor: f64,
@@ -121,7 +123,8 @@ pub struct NonlinearStats {
     pub converged: bool,
     /// Why the loop stopped short of its tolerances (a step accepted
     /// without converging, in a scene without `strict_convergence`), with the
-    /// numbers; the command line and the window show it as a warning.
+    /// numbers; also a stalled pressure iteration ([`StokesStats::stalled`]).
+    /// The command line and the window show it as a warning.
     pub warning: Option<String>,
     /// Particles at yield after the step.
     pub yielding: usize,
@@ -570,6 +573,22 @@ impl Model {
             }
             nl.warning = Some(msg);
         }
+        if stats.stalled {
+            // The last solve's pressure iteration stopped on a stalled
+            // residual above the tolerance: accepted (it is within
+            // STALL_FACTOR × tolerance), but reported, and fatal when strict.
+            let msg = format!(
+                "the pressure iteration stalled after {} iterations at divergence residual {:.3e} (tolerance {:.1e})",
+                stats.pressure_iterations, stats.divergence_residual, self.solver.settings.divergence_tolerance
+            );
+            if self.nonlinear.strict {
+                return Err(self.run_error(Phase::Solve, msg));
+            }
+            nl.warning = Some(match nl.warning.take() {
+                Some(w) => format!("{w}; {msg}"),
+                None => msg,
+            });
+        }
         Ok((stats, times, nl))
     }
 
@@ -752,7 +771,7 @@ impl Model {
         if let Some(e) = self.solution.pressure.iter().position(|v| !v.is_finite()) {
             return Err(self.run_error(Phase::Solve, format!("pressure is not finite in element {e}")));
         }
-        if !stats.converged {
+        if !stats.converged && !stats.stalled {
             return Err(self.run_error(
                 Phase::Solve,
                 format!(

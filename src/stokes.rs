@@ -128,13 +128,24 @@ impl Default for StokesSettings {
     }
 }
 
+/// How far above the divergence tolerance a stalled pressure iteration is
+/// still accepted (as stalled, not converged; see [`StokesStats::stalled`]).
+pub const STALL_FACTOR: f64 = 1e3;
+
 /// Statistics of one solve.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StokesStats {
     pub pressure_iterations: usize,
     /// Final max |ḋ_e + c_e p_e − s_e| over the strain-rate scale.
     pub divergence_residual: f64,
+    /// The residual reached the tolerance.
     pub converged: bool,
+    /// The iteration stopped short of the tolerance because the residual no
+    /// longer fell (an iteration reduced it by less than half) while within
+    /// [`STALL_FACTOR`] × the tolerance: the solution is accepted, but not
+    /// as converged. [`crate::stepper::Model::step`] warns about it, and a
+    /// scene with `strict_convergence` stops.
+    pub stalled: bool,
     pub assembly_s: f64,
     pub factorisation_s: f64,
     pub solve_s: f64,
@@ -620,13 +631,14 @@ impl StokesSolver {
             }
             // At the round-off floor: when the flow has all but stopped
             // (relaxation after unloading) the residual relative to a tiny
-            // velocity gradient cannot fall further. Accept it when an
-            // iteration no longer halves it and it is within 1000 × tolerance.
+            // velocity gradient cannot fall further. Stop when an iteration
+            // no longer halves it and it is within STALL_FACTOR × tolerance,
+            // and say so: the solution is accepted as stalled, not converged.
             if it > 0
                 && stats.divergence_residual > 0.5 * previous
-                && stats.divergence_residual <= 1e3 * self.settings.divergence_tolerance
+                && stats.divergence_residual <= STALL_FACTOR * self.settings.divergence_tolerance
             {
-                stats.converged = true;
+                stats.stalled = true;
                 break;
             }
             if !stats.divergence_residual.is_finite() {

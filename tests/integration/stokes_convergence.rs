@@ -157,3 +157,46 @@ fn manufactured_solution_converges_at_design_order() {
         assert!(op >= 0.9, "pressure order {op} from {}² to {}²", ns[k - 1], ns[k]);
     }
 }
+
+/// A constructed stall: a divergence tolerance (1e-17) below what double
+/// precision reaches (measured: the residual stops at 4.6e-16 after 7
+/// iterations on this 16² Rayleigh–Taylor step, within STALL_FACTOR × the
+/// tolerance). Before, that was reported as converged; now it is a stalled
+/// solve: not converged, a warning on the step, a 1 in the CSV's
+/// `pressure_stalled`, and with `strict_convergence` the run stops.
+#[test]
+fn stalled_pressure_iteration_is_reported() {
+    use crate::common::load;
+    let overrides = [
+        "mesh.nx=16",
+        "mesh.nz=16",
+        "solver.divergence_tolerance=1e-17",
+        "solver.max_pressure_iterations=200",
+    ];
+    let scene = load("rayleigh-taylor.toml", &overrides);
+    let mut model = vepic::Model::new(scene.spec).expect("model");
+    let r = model.step().expect("a stalled step is accepted");
+    println!("{:?}; warning {:?}", r.stokes, r.nonlinear.warning);
+    assert!(r.stokes.stalled && !r.stokes.converged, "{:?}", r.stokes);
+    assert!(
+        r.stokes.divergence_residual > 1e-17 && r.stokes.divergence_residual <= vepic::stokes::STALL_FACTOR * 1e-17
+    );
+    let w = r.nonlinear.warning.as_deref().expect("a warning");
+    assert!(w.contains("pressure iteration stalled"), "{w}");
+    let path = std::env::temp_dir().join(format!("vepic-stall-{}.csv", std::process::id()));
+    let mut csv = vepic::output::CsvWriter::create(&path, &model).expect("csv");
+    csv.write(&model, &r).expect("row");
+    drop(csv);
+    let text = std::fs::read_to_string(&path).expect("read");
+    std::fs::remove_file(&path).ok();
+    let mut lines = text.lines().map(|l| l.split(',').collect::<Vec<_>>());
+    let (header, row) = (lines.next().unwrap(), lines.next().unwrap());
+    let k = header.iter().position(|&c| c == "pressure_stalled").expect("column");
+    assert_eq!(row[k], "1");
+
+    let mut strict = overrides.to_vec();
+    strict.push("solver.strict_convergence=true");
+    let mut model = vepic::Model::new(load("rayleigh-taylor.toml", &strict).spec).expect("model");
+    let e = model.step().expect_err("strict stops on a stall").to_string();
+    assert!(e.contains("stalled"), "{e}");
+}
