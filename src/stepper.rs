@@ -4,7 +4,9 @@
 //!   1. particle pass: element moments, body force, bulk compliance (assembly)
 //!   2. velocity–pressure solve at the current configuration (stokes)
 //!   3. probes read the solution at time t
-//!   4. dt = min(courant · h_min / |v|_max, dt_max, time left)
+//!   4. dt = min(courant · h_min / |v|_max, dt_max, time left); where the
+//!      solve needs dt first, chosen from the last speed and the solve
+//!      redone when its own speed's Courant limit is shorter
 //!   5. RK2 advection of particles, tracers and moving walls (paper §4.2:
 //!      boundary nodes move with the same scheme as the particles)
 //!   6. relocation, population control, integration weights
@@ -29,6 +31,15 @@ use crate::swarm::{Population, PopulationReport, Swarm};
 /// Largest element aspect ratio a moving wall may make before the run stops
 /// (without it a wall closing the box would shrink the Courant step forever).
 pub const MAX_ASPECT_RATIO: f64 = 1e3;
+
+/// How far a step chosen before its solve may exceed the Courant limit of
+/// the speed that solve gives before the solve is redone with the shorter
+/// step (10 %: the Courant number itself is a safety factor, and a step
+/// after which the flow speeds up by a few per cent need not be redone).
+pub const COURANT_TOLERANCE: f64 = 0.1;
+
+/// Most solves of one step redone for the Courant limit ([`COURANT_TOLERANCE`]).
+pub const MAX_REDOS: usize = 4;
 
 /// Time control.
 #[derive(Clone, Copy, Debug)]
@@ -166,6 +177,12 @@ pub struct StepReport {
     pub analytic: Vec<Option<f64>>,
     pub max_speed: f64,
     pub nonlinear: NonlinearStats,
+    /// Solves discarded because of the step length (0 when the step is
+    /// chosen after the solve): where the solve needs the step first (free
+    /// surface, stabilisation, elasticity without smoothing), the first step's
+    /// speed-estimating solve, and each solve whose speed gave a Courant
+    /// limit more than [`COURANT_TOLERANCE`] below the step it was made for.
+    pub redone: usize,
 }
 
 /// The running model.
@@ -792,13 +809,19 @@ impl Model {
             .fold(0.0, f64::max)
     }
 
+    /// The Courant limit `courant · h_min / v_max` (infinite at rest).
+    pub fn courant_limit(&self, v_max: f64) -> f64 {
+        if v_max > 0.0 {
+            self.time_control.courant * self.mesh.min_spacing() / v_max
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// The step the time control allows after the current solve.
     pub fn choose_dt(&self, v_max: f64) -> Result<f64> {
         let tc = &self.time_control;
-        let mut dt = f64::INFINITY;
-        if v_max > 0.0 {
-            dt = tc.courant * self.mesh.min_spacing() / v_max;
-        }
+        let mut dt = self.courant_limit(v_max);
         if let Some(cap) = tc.dt_max {
             dt = dt.min(cap);
         }
@@ -836,23 +859,58 @@ impl Model {
         // not depend on dt), or dt itself, then chosen before the solve from
         // the previous step's speed.
         let stabilized = self.time_control.stabilization > 0.0 || !self.topography.is_empty();
-        let dt_before = match &elastic {
-            Some(e) if e.needs_dt_before_solve() => Some(self.choose_dt(self.last_max_speed)?),
-            _ if stabilized => Some(self.choose_dt(self.last_max_speed)?),
-            _ => None,
+        let needs_dt_before = match &elastic {
+            Some(e) if e.needs_dt_before_solve() => true,
+            _ => stabilized,
         };
-        self.stabilization_dt = if stabilized { dt_before.unwrap_or(0.0) } else { 0.0 };
-        let h = elastic.map_or(0.0, |e| e.interval(dt_before.unwrap_or(e.dt_e)));
-        self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
-        if self.step_count == 0 && self.swarm.history.has_stress() {
-            // The history rotation uses the spin of the previous solve; the
-            // first step has none, so predict it with one extra solve.
-            self.solve()?;
-            self.store_spin();
+        let mut redone = 0;
+        // The step the solve anticipates, when it needs one: from the last
+        // solve's speed, or, when no speed is known (the first step, or a
+        // flow that was at rest), from a first solve without the
+        // dt-dependent terms (no stabilisation; the elastic interval at the
+        // longest step the caps allow), which only estimates the speed.
+        let mut dt_before = None;
+        // The history rotation uses the spin of the previous solve; the
+        // first step has none, so it is predicted with one extra solve.
+        let mut spin_pending = self.step_count == 0 && self.swarm.history.has_stress();
+        if needs_dt_before {
+            dt_before = Some(if self.last_max_speed > 0.0 {
+                self.choose_dt(self.last_max_speed)?
+            } else {
+                let cap = self.choose_dt(0.0).unwrap_or(f64::INFINITY);
+                self.stabilization_dt = 0.0;
+                let h = elastic.map_or(0.0, |e| e.interval(cap.min(e.dt_e)));
+                self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
+                let before = self.solution.clone();
+                let estimate = self.solve();
+                if estimate.is_err() {
+                    self.solution = before;
+                }
+                if estimate.is_ok() && spin_pending {
+                    self.store_spin();
+                    spin_pending = false;
+                }
+                redone += 1;
+                match estimate {
+                    Ok(_) => self.choose_dt(self.max_speed())?,
+                    // A floating box (free surface over an open base) has a
+                    // rigid vertical mode that only the surface's weight over
+                    // the step resists: without it the system is singular.
+                    // Then the step starts at the longest the caps allow, and
+                    // the Courant check after the solve shortens it.
+                    Err(_) if cap.is_finite() => cap,
+                    Err(e) => return Err(e),
+                }
+            });
         }
         // With yield, the nonlinear loop starts from the solution extrapolated
         // linearly in time, `2 x_n − x_{n−1}` (measured on the subduction scene:
         // 4.86 → 4.31 Picard iterations per step on average over 30 steps).
+        if spin_pending {
+            self.set_step_terms(stabilized, dt_before);
+            self.solve()?;
+            self.store_spin();
+        }
         let extrapolate = self.terms.plastic;
         let current = if extrapolate {
             self.solution.clone()
@@ -862,21 +920,65 @@ impl Model {
                 pressure: Vec::new(),
             }
         };
-        if extrapolate && !self.previous_solution.velocity.is_empty() {
-            for (v, p) in self.solution.velocity.iter_mut().zip(&self.previous_solution.velocity) {
-                *v = 2.0 * *v - p;
+        let mut first_pass = redone == 0;
+        // Phase times of the solves redone, added to the one kept.
+        let mut discarded = PhaseTimes::default();
+        let (stokes, mut times, nonlinear, max_speed) = loop {
+            self.set_step_terms(stabilized, dt_before);
+            if extrapolate && first_pass && !self.previous_solution.velocity.is_empty() {
+                for (v, p) in self.solution.velocity.iter_mut().zip(&self.previous_solution.velocity) {
+                    *v = 2.0 * *v - p;
+                }
+                for (v, p) in self.solution.pressure.iter_mut().zip(&self.previous_solution.pressure) {
+                    *v = 2.0 * *v - p;
+                }
             }
-            for (v, p) in self.solution.pressure.iter_mut().zip(&self.previous_solution.pressure) {
-                *v = 2.0 * *v - p;
+            let (stokes, mut times, nonlinear) = self.solve_nonlinear()?;
+            for (t, d) in [
+                (&mut times.particle_pass, discarded.particle_pass),
+                (&mut times.assembly, discarded.assembly),
+                (&mut times.factorisation, discarded.factorisation),
+                (&mut times.solve, discarded.solve),
+            ] {
+                *t += d;
             }
-        }
-        let (stokes, mut times, nonlinear) = self.solve_nonlinear()?;
+            let max_speed = self.max_speed();
+            // A step chosen before the solve is checked against the Courant
+            // limit of the speed the solve gives, and the solve redone with
+            // the shorter step when it exceeds that by more than
+            // COURANT_TOLERANCE: the stabilisation and the elastic interval
+            // depend on the step, so it cannot just be shortened.
+            if let Some(dt) = dt_before
+                && redone < MAX_REDOS
+                && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed)
+            {
+                dt_before = Some(self.choose_dt(max_speed)?);
+                redone += 1;
+                first_pass = false;
+                discarded = times;
+                continue;
+            }
+            break (stokes, times, nonlinear, max_speed);
+        };
         if extrapolate {
             self.previous_solution = current;
         }
-        let max_speed = self.max_speed();
         self.last_max_speed = max_speed;
         let dt = match dt_before {
+            // The redos did not bring the step within the Courant limit (a
+            // floating box's rigid mode moves `v dt ≈` its isostatic offset
+            // whatever the step, so shortening the step speeds it up): take
+            // the shorter step with this solve. Its stabilisation and surface
+            // weight anticipated the longer step, so they damp more than
+            // needed (stable). An elastic interval cannot be shortened after
+            // the solve (the stress is the stress after it), so there the
+            // step stays.
+            Some(dt)
+                if !elastic.is_some_and(|e| e.needs_dt_before_solve())
+                    && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed) =>
+            {
+                self.choose_dt(max_speed)?
+            }
             Some(dt) => dt,
             None => self.choose_dt(max_speed)?,
         };
@@ -948,6 +1050,7 @@ impl Model {
             analytic,
             max_speed,
             nonlinear,
+            redone,
         };
         self.time += dt;
         if let Some(ev) = self.boundary.next_event(self.time - dt)
@@ -957,6 +1060,16 @@ impl Model {
         }
         self.step_count += 1;
         Ok(report)
+    }
+
+    /// The step-dependent terms of the solve for a step `dt_before` chosen
+    /// before it (None: the step comes after the solve): the stabilisation's
+    /// anticipated step and the constitutive interval (dt_e with smoothing).
+    fn set_step_terms(&mut self, stabilized: bool, dt_before: Option<f64>) {
+        let elastic = self.elastic;
+        self.stabilization_dt = if stabilized { dt_before.unwrap_or(0.0) } else { 0.0 };
+        let h = elastic.map_or(0.0, |e| e.interval(dt_before.unwrap_or(e.dt_e)));
+        self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
     }
 
     /// Stores the spin of the current solution on the particles.

@@ -18,4 +18,5 @@ mod rayleigh_taylor;
 mod record;
 mod scene_errors;
 mod stokes_convergence;
+mod time_step;
 mod viscosity_jump;
