@@ -8,7 +8,9 @@
 //!      solve needs dt first, chosen from the last speed and the solve
 //!      redone when its own speed's Courant limit is shorter
 //!   5. RK2 advection of particles, tracers and moving walls (paper §4.2:
-//!      boundary nodes move with the same scheme as the particles)
+//!      boundary nodes move with the same scheme as the particles); in a
+//!      viscous scene the second stage sees the velocity extrapolated to
+//!      t + dt/2 from this solve and the last (second order in time)
 //!   6. relocation, population control, integration weights
 //! ```
 
@@ -225,6 +227,9 @@ pub struct Model {
     /// Displacement `h` of the free surface above the top line at each top
     /// node (empty without a free-surface top).
     pub topography: Vec<f64>,
+    /// The last step's solve time and nodal velocity, from which
+    /// [`Model::midpoint_velocity`] extrapolates (None: none to use).
+    velocity_history: Option<(f64, Vec<f64>)>,
 }
 
 /// The lithostatic pressure `p(z) = ∫_z^{z_top} ρ |g_z| dz'` of the initial
@@ -381,6 +386,7 @@ impl Model {
                 pressure: Vec::new(),
             },
             topography,
+            velocity_history: None,
         })
     }
 
@@ -412,6 +418,8 @@ impl Model {
     pub fn refresh_materials(&mut self) {
         self.table = MaterialTable::for_step(&self.materials, self.elastic.as_ref(), self.table.interval);
         self.plasticity.laws = self.materials.iter().map(|m| m.yield_law.clone()).collect();
+        // A changed parameter changes the flow at once: no extrapolation across it.
+        self.velocity_history = None;
     }
 
     fn run_error(&self, phase: Phase, message: String) -> Error {
@@ -1023,7 +1031,8 @@ impl Model {
         if elastic.is_none() {
             self.advance_topography(dt);
         }
-        self.advect(dt)?;
+        let mid = self.midpoint_velocity(dt);
+        self.advect(dt, mid.as_deref())?;
         times.advection = t_adv.elapsed().as_secs_f64();
 
         let t_pop = Instant::now();
@@ -1072,6 +1081,68 @@ impl Model {
         self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
     }
 
+    /// The velocity field at the middle of the step, `t + dt/2`, for the
+    /// second stage of the RK2 advection, extrapolated linearly in time
+    /// from this step's solve `u_n` (at `t_n`) and the previous one's
+    /// `u_{n−1}` (at `t_{n−1}`):
+    ///
+    /// ```text
+    ///   u(t_n + dt/2) ≈ u_n + (dt/2) (u_n − u_{n−1}) / (t_n − t_{n−1})
+    /// ```
+    ///
+    /// Why: the flow is the Stokes solution of the configuration, so the
+    /// particles obey `ẋ = u(x, t)` with `u` changing as they move. The
+    /// midpoint rule `x_{n+1} = x_n + dt u(x_n + dt/2 u_n(x_n), t_n + dt/2)`
+    /// is second order only if its second stage sees the field at
+    /// `t_n + dt/2` to `O(dt²)`; the frozen field `u_n` misses it by
+    /// `(dt/2) ∂u/∂t`, a local error `O(dt²)` and a first-order scheme (the
+    /// buoyancy is explicit). For a growing mode `u ∝ e^{λt}` the frozen
+    /// field gives the growth `1 + λdt` per step, a growth rate short by
+    /// `λdt/2`, so the Rayleigh–Taylor peak came late by an amount ∝ dt
+    /// (3.9 % at 64², 1.9 % at a quarter of the step); the extrapolated field
+    /// gives `1 + λdt + (λdt)²/2`, the exponential to `O(dt³)` (0.8 %, the
+    /// rest is the mesh's). The nodes move with the walls, so on a moving
+    /// mesh the extrapolation follows the nodes, as the mid-step mesh does.
+    ///
+    /// For a decaying mode the pair of steps is Adams–Bashforth 2, stable
+    /// for `|λ| dt < 1` where the frozen field is for `< 2`; that is why it
+    /// is left out where relaxation is fast and the step is chosen for it
+    /// (free surface, stabilisation), and where the velocity is not the
+    /// instantaneous viscous solution (elasticity: the step's mean; yield:
+    /// an iterate). It is also `None` (the frozen field) on the first
+    /// step, across a wall's `until` event, and after a material change.
+    /// Records this step's field for the next step.
+    fn midpoint_velocity(&mut self, dt: f64) -> Option<Vec<f64>> {
+        let eligible = self.elastic.is_none()
+            && !self.terms.plastic
+            && self.time_control.stabilization <= 0.0
+            && self.topography.is_empty();
+        if !eligible {
+            self.velocity_history = None;
+            return None;
+        }
+        let mid = match self.velocity_history.take() {
+            Some((t_prev, prev))
+                if t_prev < self.time
+                    && prev.len() == self.solution.velocity.len()
+                    && self.boundary.next_event(t_prev).is_none_or(|ev| ev > self.time) =>
+            {
+                let f = 0.5 * dt / (self.time - t_prev);
+                Some(
+                    self.solution
+                        .velocity
+                        .iter()
+                        .zip(&prev)
+                        .map(|(v, p)| v + f * (v - p))
+                        .collect(),
+                )
+            }
+            _ => None,
+        };
+        self.velocity_history = Some((self.time, self.solution.velocity.clone()));
+        mid
+    }
+
     /// Stores the spin of the current solution on the particles.
     fn store_spin(&mut self) {
         use rayon::prelude::*;
@@ -1106,11 +1177,14 @@ impl Model {
         )
     }
 
-    /// RK2 (midpoint) advection of particles and tracers through the frozen
-    /// nodal velocity field, with the mesh moving with its walls: the
-    /// midpoint velocity is interpolated on the mesh at `t + dt/2`, so a
-    /// particle on a moving wall moves exactly with it (paper §4.2).
-    fn advect(&mut self, dt: f64) -> Result<()> {
+    /// RK2 (midpoint) advection of particles and tracers, with the mesh
+    /// moving with its walls: the first stage uses the solve's nodal
+    /// velocity, the second `mid_velocity` (the field extrapolated to
+    /// `t + dt/2`, [`Model::midpoint_velocity`]) or, without it, the same
+    /// frozen field. The midpoint velocity is interpolated on the mesh at
+    /// `t + dt/2`, so a particle on a moving wall moves exactly with it
+    /// (paper §4.2).
+    fn advect(&mut self, dt: f64, mid_velocity: Option<&[f64]>) -> Result<()> {
         use rayon::prelude::*;
         let moving = self.boundary.moves();
         let (nx, nz) = self.moved_box(dt);
@@ -1136,13 +1210,14 @@ impl Model {
             ));
         }
         let vel = &self.solution.velocity;
+        let vel_mid = mid_velocity.unwrap_or(vel);
         let mesh = &self.mesh;
         let clamp = Clamp::new(&self.boundary, &new_mesh);
         let advect_point = |x: f64, z: f64| -> (f64, f64) {
             let v1 = mesh.interpolate_vector(vel, mesh.locate_clamped(x, z));
             let xm = x + 0.5 * dt * v1.0;
             let zm = z + 0.5 * dt * v1.1;
-            let v2 = mid_mesh.interpolate_vector(vel, mid_mesh.locate_clamped(xm, zm));
+            let v2 = mid_mesh.interpolate_vector(vel_mid, mid_mesh.locate_clamped(xm, zm));
             clamp.apply(x + dt * v2.0, z + dt * v2.1)
         };
         self.swarm
