@@ -4,9 +4,13 @@
 //!   1. particle pass: element moments, body force, bulk compliance (assembly)
 //!   2. velocity–pressure solve at the current configuration (stokes)
 //!   3. probes read the solution at time t
-//!   4. dt = min(courant · h_min / |v|_max, dt_max, time left)
+//!   4. dt = min(courant · h_min / |v|_max, dt_max, time left); where the
+//!      solve needs dt first, chosen from the last speed and the solve
+//!      redone when its own speed's Courant limit is shorter
 //!   5. RK2 advection of particles, tracers and moving walls (paper §4.2:
-//!      boundary nodes move with the same scheme as the particles)
+//!      boundary nodes move with the same scheme as the particles); in a
+//!      viscous scene the second stage sees the velocity extrapolated to
+//!      t + dt/2 from this solve and the last (second order in time)
 //!   6. relocation, population control, integration weights
 //! ```
 
@@ -29,6 +33,15 @@ use crate::swarm::{Population, PopulationReport, Swarm};
 /// Largest element aspect ratio a moving wall may make before the run stops
 /// (without it a wall closing the box would shrink the Courant step forever).
 pub const MAX_ASPECT_RATIO: f64 = 1e3;
+
+/// How far a step chosen before its solve may exceed the Courant limit of
+/// the speed that solve gives before the solve is redone with the shorter
+/// step (10 %: the Courant number itself is a safety factor, and a step
+/// after which the flow speeds up by a few per cent need not be redone).
+pub const COURANT_TOLERANCE: f64 = 0.1;
+
+/// Most solves of one step redone for the Courant limit ([`COURANT_TOLERANCE`]).
+pub const MAX_REDOS: usize = 4;
 
 /// Time control.
 #[derive(Clone, Copy, Debug)]
@@ -81,7 +94,9 @@ pub struct NonlinearSettings {
     /// Bound on the relative residual of the last iterate.
     pub residual_tolerance: f64,
     pub max_iterations: usize,
-    /// Stop the run when a step does not converge (else it is reported and accepted).
+    /// Stop the run when a step does not converge: its nonlinear loop, or
+    /// its last pressure iteration stalled short of the divergence tolerance
+    /// (else it is reported as a warning and accepted).
     pub strict: bool,
     /// Lower bound on any effective viscosity at yield.
     pub viscosity_floor: f64,
@@ -121,7 +136,8 @@ pub struct NonlinearStats {
     pub converged: bool,
     /// Why the loop stopped short of its tolerances (a step accepted
     /// without converging, in a scene without `strict_convergence`), with the
-    /// numbers; the command line and the window show it as a warning.
+    /// numbers; also a stalled pressure iteration ([`StokesStats::stalled`]).
+    /// The command line and the window show it as a warning.
     pub warning: Option<String>,
     /// Particles at yield after the step.
     pub yielding: usize,
@@ -163,6 +179,12 @@ pub struct StepReport {
     pub analytic: Vec<Option<f64>>,
     pub max_speed: f64,
     pub nonlinear: NonlinearStats,
+    /// Solves discarded because of the step length (0 when the step is
+    /// chosen after the solve): where the solve needs the step first (free
+    /// surface, stabilisation, elasticity without smoothing), the first step's
+    /// speed-estimating solve, and each solve whose speed gave a Courant
+    /// limit more than [`COURANT_TOLERANCE`] below the step it was made for.
+    pub redone: usize,
 }
 
 /// The running model.
@@ -205,6 +227,9 @@ pub struct Model {
     /// Displacement `h` of the free surface above the top line at each top
     /// node (empty without a free-surface top).
     pub topography: Vec<f64>,
+    /// The last step's solve time and nodal velocity, from which
+    /// [`Model::midpoint_velocity`] extrapolates (None: none to use).
+    velocity_history: Option<(f64, Vec<f64>)>,
 }
 
 /// The lithostatic pressure `p(z) = ∫_z^{z_top} ρ |g_z| dz'` of the initial
@@ -361,6 +386,7 @@ impl Model {
                 pressure: Vec::new(),
             },
             topography,
+            velocity_history: None,
         })
     }
 
@@ -392,6 +418,8 @@ impl Model {
     pub fn refresh_materials(&mut self) {
         self.table = MaterialTable::for_step(&self.materials, self.elastic.as_ref(), self.table.interval);
         self.plasticity.laws = self.materials.iter().map(|m| m.yield_law.clone()).collect();
+        // A changed parameter changes the flow at once: no extrapolation across it.
+        self.velocity_history = None;
     }
 
     fn run_error(&self, phase: Phase, message: String) -> Error {
@@ -569,6 +597,22 @@ impl Model {
                 return Err(self.run_error(Phase::Solve, msg));
             }
             nl.warning = Some(msg);
+        }
+        if stats.stalled {
+            // The last solve's pressure iteration stopped on a stalled
+            // residual above the tolerance: accepted (it is within
+            // STALL_FACTOR × tolerance), but reported, and fatal when strict.
+            let msg = format!(
+                "the pressure iteration stalled after {} iterations at divergence residual {:.3e} (tolerance {:.1e})",
+                stats.pressure_iterations, stats.divergence_residual, self.solver.settings.divergence_tolerance
+            );
+            if self.nonlinear.strict {
+                return Err(self.run_error(Phase::Solve, msg));
+            }
+            nl.warning = Some(match nl.warning.take() {
+                Some(w) => format!("{w}; {msg}"),
+                None => msg,
+            });
         }
         Ok((stats, times, nl))
     }
@@ -752,7 +796,7 @@ impl Model {
         if let Some(e) = self.solution.pressure.iter().position(|v| !v.is_finite()) {
             return Err(self.run_error(Phase::Solve, format!("pressure is not finite in element {e}")));
         }
-        if !stats.converged {
+        if !stats.converged && !stats.stalled {
             return Err(self.run_error(
                 Phase::Solve,
                 format!(
@@ -774,13 +818,19 @@ impl Model {
             .fold(0.0, f64::max)
     }
 
+    /// The Courant limit `courant · h_min / v_max` (infinite at rest).
+    pub fn courant_limit(&self, v_max: f64) -> f64 {
+        if v_max > 0.0 {
+            self.time_control.courant * self.mesh.min_spacing() / v_max
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// The step the time control allows after the current solve.
     pub fn choose_dt(&self, v_max: f64) -> Result<f64> {
         let tc = &self.time_control;
-        let mut dt = f64::INFINITY;
-        if v_max > 0.0 {
-            dt = tc.courant * self.mesh.min_spacing() / v_max;
-        }
+        let mut dt = self.courant_limit(v_max);
         if let Some(cap) = tc.dt_max {
             dt = dt.min(cap);
         }
@@ -818,23 +868,58 @@ impl Model {
         // not depend on dt), or dt itself, then chosen before the solve from
         // the previous step's speed.
         let stabilized = self.time_control.stabilization > 0.0 || !self.topography.is_empty();
-        let dt_before = match &elastic {
-            Some(e) if e.needs_dt_before_solve() => Some(self.choose_dt(self.last_max_speed)?),
-            _ if stabilized => Some(self.choose_dt(self.last_max_speed)?),
-            _ => None,
+        let needs_dt_before = match &elastic {
+            Some(e) if e.needs_dt_before_solve() => true,
+            _ => stabilized,
         };
-        self.stabilization_dt = if stabilized { dt_before.unwrap_or(0.0) } else { 0.0 };
-        let h = elastic.map_or(0.0, |e| e.interval(dt_before.unwrap_or(e.dt_e)));
-        self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
-        if self.step_count == 0 && self.swarm.history.has_stress() {
-            // The history rotation uses the spin of the previous solve; the
-            // first step has none, so predict it with one extra solve.
-            self.solve()?;
-            self.store_spin();
+        let mut redone = 0;
+        // The step the solve anticipates, when it needs one: from the last
+        // solve's speed, or, when no speed is known (the first step, or a
+        // flow that was at rest), from a first solve without the
+        // dt-dependent terms (no stabilisation; the elastic interval at the
+        // longest step the caps allow), which only estimates the speed.
+        let mut dt_before = None;
+        // The history rotation uses the spin of the previous solve; the
+        // first step has none, so it is predicted with one extra solve.
+        let mut spin_pending = self.step_count == 0 && self.swarm.history.has_stress();
+        if needs_dt_before {
+            dt_before = Some(if self.last_max_speed > 0.0 {
+                self.choose_dt(self.last_max_speed)?
+            } else {
+                let cap = self.choose_dt(0.0).unwrap_or(f64::INFINITY);
+                self.stabilization_dt = 0.0;
+                let h = elastic.map_or(0.0, |e| e.interval(cap.min(e.dt_e)));
+                self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
+                let before = self.solution.clone();
+                let estimate = self.solve();
+                if estimate.is_err() {
+                    self.solution = before;
+                }
+                if estimate.is_ok() && spin_pending {
+                    self.store_spin();
+                    spin_pending = false;
+                }
+                redone += 1;
+                match estimate {
+                    Ok(_) => self.choose_dt(self.max_speed())?,
+                    // A floating box (free surface over an open base) has a
+                    // rigid vertical mode that only the surface's weight over
+                    // the step resists: without it the system is singular.
+                    // Then the step starts at the longest the caps allow, and
+                    // the Courant check after the solve shortens it.
+                    Err(_) if cap.is_finite() => cap,
+                    Err(e) => return Err(e),
+                }
+            });
         }
         // With yield, the nonlinear loop starts from the solution extrapolated
         // linearly in time, `2 x_n − x_{n−1}` (measured on the subduction scene:
         // 4.86 → 4.31 Picard iterations per step on average over 30 steps).
+        if spin_pending {
+            self.set_step_terms(stabilized, dt_before);
+            self.solve()?;
+            self.store_spin();
+        }
         let extrapolate = self.terms.plastic;
         let current = if extrapolate {
             self.solution.clone()
@@ -844,21 +929,65 @@ impl Model {
                 pressure: Vec::new(),
             }
         };
-        if extrapolate && !self.previous_solution.velocity.is_empty() {
-            for (v, p) in self.solution.velocity.iter_mut().zip(&self.previous_solution.velocity) {
-                *v = 2.0 * *v - p;
+        let mut first_pass = redone == 0;
+        // Phase times of the solves redone, added to the one kept.
+        let mut discarded = PhaseTimes::default();
+        let (stokes, mut times, nonlinear, max_speed) = loop {
+            self.set_step_terms(stabilized, dt_before);
+            if extrapolate && first_pass && !self.previous_solution.velocity.is_empty() {
+                for (v, p) in self.solution.velocity.iter_mut().zip(&self.previous_solution.velocity) {
+                    *v = 2.0 * *v - p;
+                }
+                for (v, p) in self.solution.pressure.iter_mut().zip(&self.previous_solution.pressure) {
+                    *v = 2.0 * *v - p;
+                }
             }
-            for (v, p) in self.solution.pressure.iter_mut().zip(&self.previous_solution.pressure) {
-                *v = 2.0 * *v - p;
+            let (stokes, mut times, nonlinear) = self.solve_nonlinear()?;
+            for (t, d) in [
+                (&mut times.particle_pass, discarded.particle_pass),
+                (&mut times.assembly, discarded.assembly),
+                (&mut times.factorisation, discarded.factorisation),
+                (&mut times.solve, discarded.solve),
+            ] {
+                *t += d;
             }
-        }
-        let (stokes, mut times, nonlinear) = self.solve_nonlinear()?;
+            let max_speed = self.max_speed();
+            // A step chosen before the solve is checked against the Courant
+            // limit of the speed the solve gives, and the solve redone with
+            // the shorter step when it exceeds that by more than
+            // COURANT_TOLERANCE: the stabilisation and the elastic interval
+            // depend on the step, so it cannot just be shortened.
+            if let Some(dt) = dt_before
+                && redone < MAX_REDOS
+                && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed)
+            {
+                dt_before = Some(self.choose_dt(max_speed)?);
+                redone += 1;
+                first_pass = false;
+                discarded = times;
+                continue;
+            }
+            break (stokes, times, nonlinear, max_speed);
+        };
         if extrapolate {
             self.previous_solution = current;
         }
-        let max_speed = self.max_speed();
         self.last_max_speed = max_speed;
         let dt = match dt_before {
+            // The redos did not bring the step within the Courant limit (a
+            // floating box's rigid mode moves `v dt ≈` its isostatic offset
+            // whatever the step, so shortening the step speeds it up): take
+            // the shorter step with this solve. Its stabilisation and surface
+            // weight anticipated the longer step, so they damp more than
+            // needed (stable). An elastic interval cannot be shortened after
+            // the solve (the stress is the stress after it), so there the
+            // step stays.
+            Some(dt)
+                if !elastic.is_some_and(|e| e.needs_dt_before_solve())
+                    && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed) =>
+            {
+                self.choose_dt(max_speed)?
+            }
             Some(dt) => dt,
             None => self.choose_dt(max_speed)?,
         };
@@ -903,7 +1032,8 @@ impl Model {
         if elastic.is_none() {
             self.advance_topography(dt);
         }
-        self.advect(dt)?;
+        let mid = self.midpoint_velocity(dt);
+        self.advect(dt, mid.as_deref())?;
         times.advection = t_adv.elapsed().as_secs_f64();
 
         let t_pop = Instant::now();
@@ -930,6 +1060,7 @@ impl Model {
             analytic,
             max_speed,
             nonlinear,
+            redone,
         };
         self.time += dt;
         if let Some(ev) = self.boundary.next_event(self.time - dt)
@@ -939,6 +1070,78 @@ impl Model {
         }
         self.step_count += 1;
         Ok(report)
+    }
+
+    /// The step-dependent terms of the solve for a step `dt_before` chosen
+    /// before it (None: the step comes after the solve): the stabilisation's
+    /// anticipated step and the constitutive interval (dt_e with smoothing).
+    fn set_step_terms(&mut self, stabilized: bool, dt_before: Option<f64>) {
+        let elastic = self.elastic;
+        self.stabilization_dt = if stabilized { dt_before.unwrap_or(0.0) } else { 0.0 };
+        let h = elastic.map_or(0.0, |e| e.interval(dt_before.unwrap_or(e.dt_e)));
+        self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
+    }
+
+    /// The velocity field at the middle of the step, `t + dt/2`, for the
+    /// second stage of the RK2 advection, extrapolated linearly in time
+    /// from this step's solve `u_n` (at `t_n`) and the previous one's
+    /// `u_{n−1}` (at `t_{n−1}`):
+    ///
+    /// ```text
+    ///   u(t_n + dt/2) ≈ u_n + (dt/2) (u_n − u_{n−1}) / (t_n − t_{n−1})
+    /// ```
+    ///
+    /// Why: the flow is the Stokes solution of the configuration, so the
+    /// particles obey `ẋ = u(x, t)` with `u` changing as they move. The
+    /// midpoint rule `x_{n+1} = x_n + dt u(x_n + dt/2 u_n(x_n), t_n + dt/2)`
+    /// is second order only if its second stage sees the field at
+    /// `t_n + dt/2` to `O(dt²)`; the frozen field `u_n` misses it by
+    /// `(dt/2) ∂u/∂t`, a local error `O(dt²)` and a first-order scheme (the
+    /// buoyancy is explicit). For a growing mode `u ∝ e^{λt}` the frozen
+    /// field gives the growth `1 + λdt` per step, a growth rate short by
+    /// `λdt/2`, so the Rayleigh–Taylor peak came late by an amount ∝ dt
+    /// (3.9 % at 64², 1.9 % at a quarter of the step); the extrapolated field
+    /// gives `1 + λdt + (λdt)²/2`, the exponential to `O(dt³)` (0.8 %, the
+    /// rest is the mesh's). The nodes move with the walls, so on a moving
+    /// mesh the extrapolation follows the nodes, as the mid-step mesh does.
+    ///
+    /// For a decaying mode the pair of steps is Adams–Bashforth 2, stable
+    /// for `|λ| dt < 1` where the frozen field is for `< 2`; that is why it
+    /// is left out where relaxation is fast and the step is chosen for it
+    /// (free surface, stabilisation), and where the velocity is not the
+    /// instantaneous viscous solution (elasticity: the step's mean; yield:
+    /// an iterate). It is also `None` (the frozen field) on the first
+    /// step, across a wall's `until` event, and after a material change.
+    /// Records this step's field for the next step.
+    fn midpoint_velocity(&mut self, dt: f64) -> Option<Vec<f64>> {
+        let eligible = self.elastic.is_none()
+            && !self.terms.plastic
+            && self.time_control.stabilization <= 0.0
+            && self.topography.is_empty();
+        if !eligible {
+            self.velocity_history = None;
+            return None;
+        }
+        let mid = match self.velocity_history.take() {
+            Some((t_prev, prev))
+                if t_prev < self.time
+                    && prev.len() == self.solution.velocity.len()
+                    && self.boundary.next_event(t_prev).is_none_or(|ev| ev > self.time) =>
+            {
+                let f = 0.5 * dt / (self.time - t_prev);
+                Some(
+                    self.solution
+                        .velocity
+                        .iter()
+                        .zip(&prev)
+                        .map(|(v, p)| v + f * (v - p))
+                        .collect(),
+                )
+            }
+            _ => None,
+        };
+        self.velocity_history = Some((self.time, self.solution.velocity.clone()));
+        mid
     }
 
     /// Stores the spin of the current solution on the particles.
@@ -975,11 +1178,14 @@ impl Model {
         )
     }
 
-    /// RK2 (midpoint) advection of particles and tracers through the frozen
-    /// nodal velocity field, with the mesh moving with its walls: the
-    /// midpoint velocity is interpolated on the mesh at `t + dt/2`, so a
-    /// particle on a moving wall moves exactly with it (paper §4.2).
-    fn advect(&mut self, dt: f64) -> Result<()> {
+    /// RK2 (midpoint) advection of particles and tracers, with the mesh
+    /// moving with its walls: the first stage uses the solve's nodal
+    /// velocity, the second `mid_velocity` (the field extrapolated to
+    /// `t + dt/2`, [`Model::midpoint_velocity`]) or, without it, the same
+    /// frozen field. The midpoint velocity is interpolated on the mesh at
+    /// `t + dt/2`, so a particle on a moving wall moves exactly with it
+    /// (paper §4.2).
+    fn advect(&mut self, dt: f64, mid_velocity: Option<&[f64]>) -> Result<()> {
         use rayon::prelude::*;
         let moving = self.boundary.moves();
         let (nx, nz) = self.moved_box(dt);
@@ -1005,13 +1211,14 @@ impl Model {
             ));
         }
         let vel = &self.solution.velocity;
+        let vel_mid = mid_velocity.unwrap_or(vel);
         let mesh = &self.mesh;
         let clamp = Clamp::new(&self.boundary, &new_mesh);
         let advect_point = |x: f64, z: f64| -> (f64, f64) {
             let v1 = mesh.interpolate_vector(vel, mesh.locate_clamped(x, z));
             let xm = x + 0.5 * dt * v1.0;
             let zm = z + 0.5 * dt * v1.1;
-            let v2 = mid_mesh.interpolate_vector(vel, mid_mesh.locate_clamped(xm, zm));
+            let v2 = mid_mesh.interpolate_vector(vel_mid, mid_mesh.locate_clamped(xm, zm));
             clamp.apply(x + dt * v2.0, z + dt * v2.1)
         };
         self.swarm
