@@ -874,6 +874,7 @@ impl Model {
                 &self.plasticity,
                 &self.solution.velocity,
                 &self.solution.pressure,
+                &self.coefficients.uniform_stress,
             );
             if let Some(p) = self
                 .swarm

@@ -92,6 +92,24 @@ pub struct ElementCoefficients {
     /// Newton correction of each element matrix (empty: Picard);
     /// [`crate::assembly::newton_tangent`].
     pub tangent: Vec<[f64; 64]>,
+    /// The uniform-stress law of each mixed element that carries stress
+    /// history ([`crate::assembly::gather_coefficients`]); the default (zero
+    /// viscosity) marks an element under the arithmetic rule.
+    pub uniform_stress: Vec<UniformStress>,
+}
+
+/// An element whose particles share one stress (the Reuss bound):
+/// `τ = 2 η_H D̂ + χ_e`, and, where `uniform_pressure`, `p = p_e`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UniformStress {
+    /// Harmonic-mean effective viscosity `η_H = (Σw/η)⁻¹ Σw` (0: not such an element).
+    pub viscosity: f64,
+    /// Element history stress `χ_e = η_H Σ w χ/η / Σ w`, `(xx, xz)`.
+    pub history: [f64; 2],
+    /// Share `θ ∈ [0, 1]` of the uniform-stress law in the element's law (0: arithmetic).
+    pub share: f64,
+    /// The element pressure is every particle's pressure (harmonic bulk law).
+    pub uniform_pressure: bool,
 }
 
 impl ElementCoefficients {
@@ -104,6 +122,7 @@ impl ElementCoefficients {
             density: vec![0.0; n_elements],
             surface_stiffness: Vec::new(),
             tangent: Vec::new(),
+            uniform_stress: vec![UniformStress::default(); n_elements],
         }
     }
 }

@@ -179,9 +179,10 @@ fn maxwell_shear_peak_and_relaxation_rate() {
 }
 
 /// The paper's §4 visco-elastic compressible case at 64², dt = 1e-3 s
-/// (sample η = 1e6, ξ = 4e6 MPa·s, K = 3e5 MPa). Measured max relative error
-/// of Vx at I over the run: 0.80 % at μ = 1e4 MPa and 1.53 % at μ = 1e5 MPa
-/// (the paper: below 3 %).
+/// (sample η = 1e6, ξ = 4e6 MPa·s, K = 3e5 MPa), at the scene's dt_e = 1e-2 s.
+/// Measured max relative error of Vx at I over the run: 0.42 % at
+/// μ = 1e4 MPa and 1.23 % at μ = 1e5 MPa (the paper: below 3 %; at the
+/// default dt_e, longer than the run, 0.80 % and 1.53 %).
 #[test]
 fn viscoelastic_compression_matches_analytic_vx() {
     for (mu, bound) in [("1e4", 0.012), ("1e5", 0.02)] {
@@ -189,6 +190,41 @@ fn viscoelastic_compression_matches_analytic_vx() {
         let e = max_relative_error(&reports, 0);
         println!("μ = {mu}: vx_I max relative error {e:.4}");
         assert!(e < bound, "μ = {mu}: {e}");
+    }
+}
+
+/// The §4 compression with the elastic interval down at the step (the
+/// paper's 2001 scheme, dt_e = dt = 1e-3 s) and at the crossover
+/// dt_e = 2e-2 s where the sample's μ dt_e passes the background's η, at
+/// μ = 1e5 MPa and 32² (the defect shows as at 64², faster). Where the
+/// sample's effective viscosity is below the background's, single-step
+/// spikes of Vx at the free side came from the mixed elements' weight
+/// jumps (`gather_coefficients`, "Mixed elements with memory"). Measured max
+/// relative error of Vx at I: 595 % before the uniform-stress share, 1.36 %
+/// after (either scheme, with or without smoothing); at dt_e = 2e-2 s
+/// 28.1 % before, 4.6 % after (64²: 0.57 % and 2.56 %).
+#[test]
+fn viscoelastic_compression_short_elastic_interval() {
+    let cases = [
+        ("1e-3", "exponential", "true", 0.04),
+        ("1e-3", "first_order", "false", 0.04),
+        ("2e-2", "exponential", "true", 0.12),
+    ];
+    for (dt_e, scheme, smoothing, bound) in cases {
+        let (_, reports) = run(
+            "compression-viscoelastic.toml",
+            &[
+                "mesh.nx=32",
+                "mesh.nz=32",
+                "materials.sample.mu=1e5",
+                &format!("elasticity.dt_e={dt_e}"),
+                &format!("elasticity.scheme=\"{scheme}\""),
+                &format!("elasticity.smoothing={smoothing}"),
+            ],
+        );
+        let e = max_relative_error(&reports, 0);
+        println!("dt_e = {dt_e}, {scheme}, smoothing {smoothing}: vx_I max relative error {e:.4}");
+        assert!(e < bound, "dt_e = {dt_e}, {scheme}, smoothing {smoothing}: {e}");
     }
 }
 
