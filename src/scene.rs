@@ -1032,6 +1032,23 @@ impl Validator<'_> {
             Some(v) => Some(self.positive("time.end", v, "the end time")?),
             None => None,
         };
+        if let (Some(e), Some(end)) = (&elastic, end)
+            && e.dt_e > end
+        {
+            let given = f.elasticity.as_ref().and_then(|e| e.dt_e).is_some();
+            let source = if given {
+                "dt_e".to_string()
+            } else {
+                let frac = f.elasticity.as_ref().and_then(|e| e.dt_e_fraction).unwrap_or(0.1);
+                format!("the default dt_e ({frac} × the shortest relaxation time)")
+            };
+            self.warnings.push(format!(
+                "{source} = {:e} is longer than the whole run (time.end = {end:e}): the whole run is less than one elastic \
+                 interval (the solve's effective viscosity is that of a step longer than the run); set elasticity.dt_e \
+                 to a fraction of time.end",
+                e.dt_e
+            ));
+        }
         let gravity = [
             self.finite("physics.gravity", f.physics.gravity[0])?,
             self.finite("physics.gravity", f.physics.gravity[1])?,

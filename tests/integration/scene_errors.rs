@@ -223,6 +223,23 @@ fn bad_elastic_input_is_refused() {
     )
     .unwrap();
     assert!(s.warnings.iter().any(|w| w.contains("0.2")), "{:?}", s.warnings);
+    // A dt_e longer than the run (here the default 0.1 α = 0.1 s against a
+    // 0.05 s run) makes the run one elastic interval: warned.
+    let short = elastic.replace("end = 1.0", "end = 0.05");
+    let s = Scene::from_text(Path::new("w.toml"), &short, &[]).unwrap();
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("default dt_e") && w.contains("longer than the whole run")),
+        "{:?}",
+        s.warnings
+    );
+    let s = Scene::from_text(Path::new("w.toml"), &elastic, &[]).unwrap();
+    assert!(
+        !s.warnings.iter().any(|w| w.contains("longer than the whole run")),
+        "{:?}",
+        s.warnings
+    );
 }
 
 #[test]
