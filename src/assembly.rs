@@ -142,7 +142,8 @@ pub fn gather_coefficients(
         .enumerate()
         .for_each(|(e, (((m, f), (c, s)), (rho, us)))| {
             let (hx, hz) = mesh.element_size(e);
-            // Arithmetic sums: viscosity moments, body and history forces, Σwξ, Σwq.
+            // Arithmetic sums: viscosity moments, body plus history force
+            // (`fh`: the history force alone), Σwξ, Σwq.
             let mut mm = [0.0; 6];
             let mut ff = [0.0; 8];
             let mut fh = [0.0; 8];
@@ -158,7 +159,8 @@ pub fn gather_coefficients(
                 let (xi, eta) = (swarm.xi[p], swarm.eta[p]);
                 let lambda = if yield_scale.is_empty() { 1.0 } else { yield_scale[p] };
                 let visc = lambda * table.viscosity[mat];
-                add_viscosity_moments(&mut mm, w * visc, xi, eta);
+                // (w λ) η_eff, the arithmetic rule's rounding as before.
+                add_viscosity_moments(&mut mm, w * lambda * table.viscosity[mat], xi, eta);
                 let wr = w * table.density[mat];
                 rsum += wr;
                 if wr != 0.0 {
@@ -180,6 +182,8 @@ pub fn gather_coefficients(
                     for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
                         let dx = xa * (1.0 + ea * eta) / (2.0 * hx);
                         let dz = ea * (1.0 + xa * xi) / (2.0 * hz);
+                        ff[2 * a] -= cxx * dx + cxz * dz;
+                        ff[2 * a + 1] -= cxz * dx - cxx * dz;
                         fh[2 * a] -= cxx * dx + cxz * dz;
                         fh[2 * a + 1] -= cxz * dx - cxx * dz;
                     }
@@ -218,9 +222,6 @@ pub fn gather_coefficients(
             if theta == 0.0 {
                 *us = UniformStress::default();
                 *m = mm;
-                for (a, b) in ff.iter_mut().zip(&fh) {
-                    *a += b;
-                }
                 *f = ff;
                 (*c, *s) = if compressible {
                     (wsum / xisum, qsum / xisum)
@@ -239,8 +240,8 @@ pub fn gather_coefficients(
             for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
                 let dx = xa * (sw + ea * seta) / (2.0 * hx);
                 let dz = ea * (sw + xa * sxi) / (2.0 * hz);
-                ff[2 * a] += (1.0 - theta) * fh[2 * a] - theta * (chi[0] * dx + chi[1] * dz);
-                ff[2 * a + 1] += (1.0 - theta) * fh[2 * a + 1] - theta * (chi[1] * dx - chi[0] * dz);
+                ff[2 * a] -= theta * (fh[2 * a] + chi[0] * dx + chi[1] * dz);
+                ff[2 * a + 1] -= theta * (fh[2 * a + 1] + chi[1] * dx - chi[0] * dz);
             }
             *f = ff;
             // Bulk: p_e = −ξ_b ḋ_e + q_b with ξ_b, q_b the θ-blend of the
@@ -456,6 +457,7 @@ pub fn yield_scales(
 /// surface (not smoothed: at yield the stress is the yield condition's, not
 /// the history's); its plastic strain grows by `dt (1 − λ) |D̂|` and its
 /// plastic fraction is `1 − λ`.
+#[allow(clippy::too_many_arguments)] // the mixed elements' uniform-stress state joined the step's fields
 pub fn update_history(
     mesh: &Mesh,
     swarm: &mut Swarm,

@@ -202,7 +202,7 @@ fn viscoelastic_compression_matches_analytic_vx() {
 /// jumps (`gather_coefficients`, "Mixed elements with memory"). Measured max
 /// relative error of Vx at I: 595 % before the uniform-stress share, 1.36 %
 /// after (either scheme, with or without smoothing); at dt_e = 2e-2 s
-/// 28.1 % before, 4.6 % after (64²: 0.57 % and 2.56 %).
+/// 28.1 % before, 5.2 % after (64²: 0.57 % and 2.56 %).
 #[test]
 fn viscoelastic_compression_short_elastic_interval() {
     let cases = [
