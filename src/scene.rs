@@ -377,7 +377,8 @@ pub struct SolverFile {
     /// Picard loop (only with yield): tolerance on the relative velocity change and residual.
     pub nonlinear_tolerance: Option<f64>,
     pub max_nonlinear_iterations: Option<i64>,
-    /// Stop the run when a step's nonlinear loop does not converge.
+    /// Stop the run when a step's nonlinear loop does not converge or its
+    /// pressure iteration stalls short of the divergence tolerance.
     #[serde(default)]
     pub strict_convergence: bool,
     /// Lower bound on effective viscosities at yield (default 1e-3 × the smallest viscosity).
