@@ -572,21 +572,9 @@ impl Scene {
         let (text, overridden) = apply_overrides(path, text, overrides)?;
         check_tagged_array_lengths(path, &text, &overridden)?;
         let file: SceneFile = toml::from_str(&text).map_err(|e| {
-            let (line, column) = e.span().map(|s| line_col(&text, s.start)).unzip();
+            let at = e.span().map(|s| line_col(&text, s.start)).unzip();
             let field = e.span().and_then(|s| field_at(&text, s.start));
-            let mut message = e.message().trim().to_string();
-            if field.as_deref().is_some_and(|f| set_by_override(&overridden, f)) {
-                message.push_str(" (value set with --set)");
-            }
-            Error::Scene {
-                location: SceneLocation {
-                    file: path.to_path_buf(),
-                    line,
-                    column,
-                    field,
-                },
-                message,
-            }
+            scene_error(path, &overridden, at, field, e.message().trim().to_string())
         })?;
         let mut v = Validator {
             path,
@@ -671,22 +659,8 @@ fn check_tagged_array_lengths(path: &Path, text: &str, overridden: &[String]) ->
         return Ok(()); // toml reports the syntax error with its position
     };
     let len = |v: &toml_edit::Value| v.as_array().map(toml_edit::Array::len);
-    let bad = |field: String, message: String| {
-        let (line, column) = locate(text, &field);
-        let mut message = message;
-        if set_by_override(overridden, &field) {
-            message.push_str(" (value set with --set)");
-        }
-        Error::Scene {
-            location: SceneLocation {
-                file: path.to_path_buf(),
-                line,
-                column,
-                field: Some(field),
-            },
-            message,
-        }
-    };
+    let bad =
+        |field: String, message: String| scene_error(path, overridden, locate(text, &field), Some(field), message);
     let pair_len = |field: String, v: &toml_edit::Value| -> Result<()> {
         match len(v) {
             Some(n) if n != 2 => Err(bad(
@@ -965,6 +939,29 @@ fn set_by_override(overridden: &[String], field: &str) -> bool {
         .any(|o| o == field || field.starts_with(&format!("{o}.")))
 }
 
+/// A scene error at `(line, column)` of `path`, for `field`, noting when an
+/// override set the value there.
+fn scene_error(
+    path: &Path,
+    overridden: &[String],
+    (line, column): (Option<usize>, Option<usize>),
+    field: Option<String>,
+    mut message: String,
+) -> Error {
+    if field.as_deref().is_some_and(|f| set_by_override(overridden, f)) {
+        message.push_str(" (value set with --set)");
+    }
+    Error::Scene {
+        location: SceneLocation {
+            file: path.to_path_buf(),
+            line,
+            column,
+            field,
+        },
+        message,
+    }
+}
+
 struct Validator<'a> {
     path: &'a Path,
     text: &'a str,
@@ -974,20 +971,13 @@ struct Validator<'a> {
 
 impl Validator<'_> {
     fn err(&self, field: &str, message: impl Into<String>) -> Error {
-        let (line, column) = locate(self.text, field);
-        let mut message = message.into();
-        if set_by_override(self.overridden, field) {
-            message.push_str(" (value set with --set)");
-        }
-        Error::Scene {
-            location: SceneLocation {
-                file: self.path.to_path_buf(),
-                line,
-                column,
-                field: Some(field.to_string()),
-            },
-            message,
-        }
+        scene_error(
+            self.path,
+            self.overridden,
+            locate(self.text, field),
+            Some(field.to_string()),
+            message.into(),
+        )
     }
 
     fn positive(&self, field: &str, v: f64, what: &str) -> Result<f64> {
