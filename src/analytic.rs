@@ -97,7 +97,7 @@ impl Analytic {
 ///
 /// A material point starting at `x₀` follows `dx/dt = c V x/H`, i.e.
 /// `x(t) = x₀ (h0/H)^c` (from the axis), and `z(t) = z₀ H/h0` (from the base).
-/// Independent check: incompressible, `V_x = V x/H` (BENCHMARKS B1).
+/// Independent check: incompressible, `V_x = V x/H` (docs/benchmarks.md B1).
 ///
 /// The solution also holds in the background (with its own `c`) when the
 /// box's far side is open (zero traction): `σ_xx = 0` everywhere, so the
@@ -238,7 +238,7 @@ impl Compression {
 }
 
 /// Simple shear of a Maxwell body with the Jaumann rate (Farrington et al.
-/// 2014; BENCHMARKS B2): a layer of height `h` sheared by its top at speed
+/// 2014; docs/benchmarks.md B2): a layer of height `h` sheared by its top at speed
 /// `V` until `until`, then held.
 ///
 /// For `t ≤ until`: `τ_xz = e^{−μt/η} (C₂ cos(Vt/h) − C₁ sin(Vt/h)) − C₂` with
@@ -298,7 +298,7 @@ pub struct Relaxation {
 }
 
 /// Thin elastic plate on a fluid under a line load (Turcotte & Schubert,
-/// BENCHMARKS.md B3), for an incompressible plate in plane strain.
+/// docs/benchmarks.md B3), for an incompressible plate in plane strain.
 ///
 /// Flexural rigidity `D = E h³/(12(1 − ν²))`; with `ν = ½` (incompressible)
 /// `E = 2μ(1 + ν) = 3μ` and `1 − ν² = ¾`, so `D = μ h³/3`. Flexural parameter
@@ -437,7 +437,7 @@ mod tests {
         }
     }
 
-    /// Underworld2's peak value of the simple-shear benchmark (BENCHMARKS B2).
+    /// Underworld2's peak value of the simple-shear benchmark (docs/benchmarks.md B2).
     #[test]
     fn maxwell_shear_peak() {
         let m = MaxwellShear {

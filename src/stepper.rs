@@ -1,4 +1,4 @@
-//! One time step of the particle-in-cell Stokes model (DESIGN §2).
+//! One time step of the particle-in-cell Stokes model (docs/design.md §2).
 //!
 //! ```text
 //!   1. particle pass: element moments, body force, bulk compliance (assembly)

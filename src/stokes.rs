@@ -826,7 +826,7 @@ pub fn add_viscosity_moments(m: &mut [f64; 6], w_eta: f64, xi: f64, eta: f64) {
 /// and `Σ w η X_a X_b = ξ_a ξ_b/(4h_x²) (M_1 + (η_a+η_b) M_η + η_a η_b M_ηη)`,
 /// `Σ w η Z_a Z_b = η_a η_b/(4h_z²) (M_1 + (ξ_a+ξ_b) M_ξ + ξ_a ξ_b M_ξξ)`,
 /// `Σ w η X_a Z_b = ξ_a η_b/(4h_x h_z) (M_1 + η_a M_η + ξ_b M_ξ + η_a ξ_b M_ξη)`.
-/// So the particle pass only accumulates six numbers per element (DESIGN §4).
+/// So the particle pass only accumulates six numbers per element (docs/design.md §4).
 pub fn element_stiffness(hx: f64, hz: f64, m: &[f64; 6]) -> [f64; 64] {
     let [m1, mx, me, mxx, mee, mxe] = *m;
     let mut xx = [[0.0; 4]; 4];

@@ -1,6 +1,6 @@
 //! `vepic bench`: speed against error over the benchmark scenes ([`sweep`],
 //! [`report`], [`plot`]), and the per-resolution timing of one scene, split
-//! into phases, next to the cost-model floor of DESIGN §4 (`--scene`,
+//! into phases, next to the cost-model floor of docs/design.md §4 (`--scene`,
 //! `--resolutions`, `--timing`).
 //!
 //! The floor of a step is the particle passes' bytes over the measured memory

@@ -43,7 +43,7 @@ impl Machine {
             })
             .unwrap_or_else(|| "unknown CPU".into())
     }
-    /// The cost-model floor of one step of `run` (DESIGN §4).
+    /// The cost-model floor of one step of `run` (docs/design.md §4).
     pub fn floor_s(&self, run: &Run) -> f64 {
         let r = &run.result;
         r.particles as f64 * PARTICLE_BYTES_PER_STEP / self.bandwidth + r.factor_flops / self.flops

@@ -1,5 +1,5 @@
 //! Maxwell visco-elasticity (eqs. 6–16) with stress-history smoothing:
-//! the benchmarks of BENCHMARKS B2 and the paper's §4 visco-elastic case.
+//! the benchmarks of docs/benchmarks.md B2 and the paper's §4 visco-elastic case.
 
 use crate::common::{max_relative_error, run};
 

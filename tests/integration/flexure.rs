@@ -1,4 +1,4 @@
-//! Plate flexure against thin-plate theory (BENCHMARKS.md B3), and the
+//! Plate flexure against thin-plate theory (docs/benchmarks.md B3), and the
 //! boundary conditions it rests on: the free-surface top and the
 //! open-hydrostatic bottom.
 

@@ -1,4 +1,4 @@
-//! The nonlinear loop on its hard case (BENCHMARKS.md B7, Spiegelman, May &
+//! The nonlinear loop on its hard case (docs/benchmarks.md B7, Spiegelman, May &
 //! Wilson 2016): residual histories of Picard, Anderson-accelerated Picard
 //! and Picard–Newton on one step of `scenes/spiegelman.toml`.
 

@@ -156,7 +156,7 @@ fn band_angle(model: &Model) -> f64 {
 }
 
 /// Shear bands from a weak seed in a von Mises layer leave the seed at 45°
-/// (BENCHMARKS B6). Measured angle of the right band: 42.6° at 64×16, 43.2°
+/// (docs/benchmarks.md B6). Measured angle of the right band: 42.6° at 64×16, 43.2°
 /// at 128×32 (the scene's), approaching 45° with resolution. The Picard loop
 /// converges to 1e-4 in 8 and 10 iterations in the first step.
 #[test]

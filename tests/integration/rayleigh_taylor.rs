@@ -33,7 +33,7 @@ fn peak_errors(reports: &[StepReport]) -> (f64, f64) {
 /// about 2.7 of the 3.9 points were the step's, which the mid-step velocity
 /// extrapolated in time removes (see `Model::advect`). For comparison
 /// Underworld2 reports 3.1447e-3 at t = 227.5 at 32² with 30 particles per
-/// cell (BENCHMARKS B5).
+/// cell (docs/benchmarks.md B5).
 #[test]
 fn peak_rms_velocity_matches_van_keken() {
     let (model, reports) = run("rayleigh-taylor.toml", &[]);
