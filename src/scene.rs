@@ -383,7 +383,8 @@ pub struct SolverFile {
     pub strict_convergence: bool,
     /// Lower bound on effective viscosities at yield (default 1e-3 × the smallest viscosity).
     pub viscosity_floor: Option<f64>,
-    /// "picard" or "anderson" (Anderson-accelerated Picard).
+    /// "picard", "anderson" (Anderson-accelerated Picard) or "newton"
+    /// (Picard–Newton with a backtracking line search).
     pub nonlinear_method: Option<String>,
     /// Previous iterates Anderson mixes (default 5).
     pub anderson_depth: Option<i64>,
