@@ -142,8 +142,20 @@ pub fn gather_coefficients(
         .enumerate()
         .for_each(|(e, (((m, f), (c, s)), (rho, us)))| {
             let (hx, hz) = mesh.element_size(e);
+            let particles = swarm.cell_start[e]..swarm.cell_start[e + 1];
+            // The uniform-stress sums are needed only where particles with
+            // and without memory share the element (most elements hold one
+            // material): a scan of the materials decides it.
+            let memory = |p: usize| {
+                let mat = swarm.material[p] as usize;
+                (stress && table.history_factor[mat] != 0.0) || (pressure && table.pressure_factor[mat] != 0.0)
+            };
+            let mixed = uniform_rule && {
+                let first = particles.clone().next().map(memory);
+                particles.clone().any(|p| Some(memory(p)) != first)
+            };
             // Arithmetic sums: viscosity moments, body plus history force
-            // (`fh`: the history force alone), Σwξ, Σwq.
+            // (`fh`: the history force alone, mixed elements), Σwξ, Σwq.
             let mut mm = [0.0; 6];
             let mut ff = [0.0; 8];
             let mut fh = [0.0; 8];
@@ -153,7 +165,7 @@ pub fn gather_coefficients(
             let mut gm = [0.0; 6];
             let (mut w_eta, mut chi_eta, mut q_eta, mut w_xi) = (0.0, [0.0; 2], 0.0, 0.0);
             let (mut mem_w, mut mem_we, mut oth_w, mut oth_we) = (0.0, 0.0, 0.0, 0.0);
-            for p in swarm.cell_start[e]..swarm.cell_start[e + 1] {
+            for p in particles {
                 let mat = swarm.material[p] as usize;
                 let w = swarm.weight[p];
                 let (xi, eta) = (swarm.xi[p], swarm.eta[p]);
@@ -184,11 +196,15 @@ pub fn gather_coefficients(
                         let dz = ea * (1.0 + xa * xi) / (2.0 * hz);
                         ff[2 * a] -= cxx * dx + cxz * dz;
                         ff[2 * a + 1] -= cxz * dx - cxx * dz;
-                        fh[2 * a] -= cxx * dx + cxz * dz;
-                        fh[2 * a + 1] -= cxz * dx - cxx * dz;
+                        if mixed {
+                            fh[2 * a] -= cxx * dx + cxz * dz;
+                            fh[2 * a + 1] -= cxz * dx - cxx * dz;
+                        }
                     }
-                    chi_eta[0] += cxx / visc;
-                    chi_eta[1] += cxz / visc;
+                    if mixed {
+                        chi_eta[0] += cxx / visc;
+                        chi_eta[1] += cxz / visc;
+                    }
                 }
                 let xi_eff = table.bulk_viscosity[mat];
                 wsum += w;
@@ -196,9 +212,11 @@ pub fn gather_coefficients(
                 if pressure {
                     let q = w * b_hist * hist.pressure[p];
                     qsum += q;
-                    q_eta += q / visc;
+                    if mixed {
+                        q_eta += q / visc;
+                    }
                 }
-                if uniform_rule {
+                if mixed {
                     add_viscosity_moments(&mut gm, w, xi, eta);
                     w_eta += w / visc;
                     w_xi += w / xi_eff;
@@ -212,7 +230,7 @@ pub fn gather_coefficients(
                 }
             }
             *rho = if wsum > 0.0 { rsum / wsum } else { 0.0 };
-            let theta = if mem_w > 0.0 && oth_w > 0.0 && w_eta.is_finite() && w_eta > 0.0 {
+            let theta = if mixed && mem_w > 0.0 && oth_w > 0.0 && w_eta.is_finite() && w_eta > 0.0 {
                 uniform_stress_share((mem_we / mem_w) / (oth_we / oth_w))
             } else {
                 0.0
@@ -516,8 +534,18 @@ pub fn update_history(
     update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure, uniform);
     let floor = plasticity.viscosity_floor;
     let dt = weights.dt;
-    let stored = swarm.history.has_stress();
     let (element, xi_s, eta_s, material) = (&swarm.element, &swarm.xi, &swarm.eta, &swarm.material);
+    // The return of particle p's stress `τ_ve = (sxx, sxz)` whose
+    // coefficient on 2D̂ is `g`: its plastic strain and fraction; returns λ_s.
+    let return_map = |p: usize, sxx: f64, sxz: f64, g: f64, eps: &mut f64, frac: &mut f64| -> f64 {
+        let mat = material[p] as usize;
+        let lambda = yield_scale(sxx, sxz, yield_stress[p], table.viscosity[mat], floor);
+        *frac = 1.0 - lambda;
+        if lambda < 1.0 {
+            *eps += dt * (1.0 - lambda) * invariant(sxx, sxz) / (2.0 * g);
+        }
+        lambda
+    };
     let History {
         tau_xx,
         tau_xz,
@@ -525,44 +553,30 @@ pub fn update_history(
         plastic_fraction,
         ..
     } = &mut swarm.history;
-    plastic_strain
-        .par_iter_mut()
-        .zip(plastic_fraction.par_iter_mut())
-        .enumerate()
-        .for_each(|(p, (eps, frac))| {
-            let ty = yield_stress[p];
-            let mat = material[p] as usize;
-            let eta_eff = table.viscosity[mat];
-            // `τ_ve` and its coefficient G on 2D̂.
-            let (sxx, sxz, g) = if stored {
-                (tau_xx[p], tau_xz[p], weights.shear[mat] * eta_eff)
-            } else {
-                let loc = Location {
-                    element: element[p] as usize,
-                    xi: xi_s[p],
-                    eta: eta_s[p],
-                };
-                let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(velocity, loc));
-                (2.0 * eta_eff * dxx, 2.0 * eta_eff * dxz, eta_eff)
-            };
-            let lambda = yield_scale(sxx, sxz, ty, eta_eff, floor);
-            *frac = 1.0 - lambda;
-            if lambda < 1.0 {
-                *eps += dt * (1.0 - lambda) * invariant(sxx, sxz) / (2.0 * g);
-            }
-        });
-    if stored {
-        tau_xx
-            .par_iter_mut()
-            .zip(tau_xz.par_iter_mut())
-            .zip(plastic_fraction.par_iter())
-            .for_each(|((txx, txz), frac)| {
-                if *frac > 0.0 {
-                    let lambda = 1.0 - frac;
-                    *txx *= lambda;
-                    *txz *= lambda;
-                }
+    let plastic = plastic_strain.par_iter_mut().zip(plastic_fraction.par_iter_mut());
+    if !tau_xx.is_empty() {
+        // The stored stress, G = φ η_eff.
+        plastic
+            .zip(tau_xx.par_iter_mut().zip(tau_xz.par_iter_mut()))
+            .enumerate()
+            .for_each(|(p, ((eps, frac), (txx, txz)))| {
+                let mat = material[p] as usize;
+                let lambda = return_map(p, *txx, *txz, weights.shear[mat] * table.viscosity[mat], eps, frac);
+                *txx *= lambda;
+                *txz *= lambda;
             });
+    } else {
+        // Viscous only: `τ_ve = 2 η D̂` at the final velocity, G = η.
+        plastic.enumerate().for_each(|(p, (eps, frac))| {
+            let eta_eff = table.viscosity[material[p] as usize];
+            let loc = Location {
+                element: element[p] as usize,
+                xi: xi_s[p],
+                eta: eta_s[p],
+            };
+            let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(velocity, loc));
+            return_map(p, 2.0 * eta_eff * dxx, 2.0 * eta_eff * dxz, eta_eff, eps, frac);
+        });
     }
 }
 

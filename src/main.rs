@@ -540,7 +540,7 @@ fn run_scene(
     let mut errors = vec![ProbeError::default(); model.probes.len()];
     // None of the analytic solutions has yield (the scene warns): with a
     // yield law their errors are split at the first yielding step.
-    let analytic_without_yield = model.materials.iter().any(|m| m.yield_law.is_some());
+    let scene_yields = model.terms.plastic;
     let mut first_yield: Option<u64> = None;
     let mut last = None;
     let t0 = std::time::Instant::now();
@@ -572,7 +572,7 @@ fn run_scene(
             // Shown even with --quiet: an accepted step that did not converge.
             bar.suspend(|| eprintln!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
         }
-        if analytic_without_yield && first_yield.is_none() && r.nonlinear.yielding > 0 {
+        if scene_yields && first_yield.is_none() && r.nonlinear.yielding > 0 {
             first_yield = Some(r.step);
         }
         for (k, e) in errors.iter_mut().enumerate() {
@@ -659,7 +659,7 @@ fn run_scene(
                     }
                     None => format!("  {} = {:.6e}", p.name, r.probes[k]),
                 };
-                if r.analytic[k].is_some() && analytic_without_yield {
+                if r.analytic[k].is_some() && scene_yields {
                     line.push_str(&match first_yield {
                         Some(s) => format!(
                             "; the analytic solution has no yield: {:.3} % before the first yield at step {s}",

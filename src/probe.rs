@@ -162,8 +162,7 @@ pub fn unreadable(model: &Model, probe: &Probe) -> Option<String> {
             })
         }
         Site::Region { x, z } => {
-            let s = &model.swarm;
-            let empty = !(0..s.len()).any(|p| s.x[p] >= x[0] && s.x[p] <= x[1] && s.z[p] >= z[0] && s.z[p] <= z[1]);
+            let empty = model.swarm.in_rectangle(x, z).next().is_none();
             empty.then(|| "no particle is left in its region".to_string())
         }
         _ => None,
@@ -189,16 +188,14 @@ pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
             let s = &model.swarm;
             let mut sum = 0.0;
             let mut wsum = 0.0;
-            for p in 0..s.len() {
-                if s.x[p] >= x[0] && s.x[p] <= x[1] && s.z[p] >= z[0] && s.z[p] <= z[1] {
-                    let loc = Location {
-                        element: s.element[p] as usize,
-                        xi: s.xi[p],
-                        eta: s.eta[p],
-                    };
-                    sum += s.weight[p] * particle_value(model, probe.quantity, p, loc);
-                    wsum += s.weight[p];
-                }
+            for p in s.in_rectangle(x, z) {
+                let loc = Location {
+                    element: s.element[p] as usize,
+                    xi: s.xi[p],
+                    eta: s.eta[p],
+                };
+                sum += s.weight[p] * particle_value(model, probe.quantity, p, loc);
+                wsum += s.weight[p];
             }
             if wsum > 0.0 { sum / wsum } else { f64::NAN }
         }

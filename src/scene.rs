@@ -642,7 +642,8 @@ fn read_scene_text(path: &Path) -> Result<String> {
     })
 }
 
-/// 1-based line and byte column of a byte offset into raw bytes.
+/// 1-based line and byte column of a byte offset into raw bytes (the
+/// file before it is known to be UTF-8).
 fn line_col_bytes(bytes: &[u8], offset: usize) -> (usize, usize) {
     let before = &bytes[..offset.min(bytes.len())];
     let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
@@ -720,10 +721,7 @@ fn check_tagged_array_lengths(path: &Path, text: &str, overridden: &[String]) ->
 
 /// 1-based line and column of a byte offset.
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-    (line, column)
+    line_col_bytes(text.as_bytes(), offset)
 }
 
 /// The dotted key whose value spans `offset`, found in the parsed document.
@@ -1452,10 +1450,7 @@ impl Validator<'_> {
                 let z = self.range(&format!("{base}.region.z"), r.z)?;
                 // The probe is a mean over the particles inside: a region
                 // that holds none at the start would read NaN every step.
-                let holds = (0..swarm.len())
-                    .filter(|&q| swarm.x[q] >= x[0] && swarm.x[q] <= x[1] && swarm.z[q] >= z[0] && swarm.z[q] <= z[1])
-                    .count();
-                if holds == 0 {
+                if swarm.in_rectangle(x, z).next().is_none() {
                     let outside = x[1] < mx[0] || x[0] > mx[1] || z[1] < mz[0] || z[0] > mz[1];
                     return Err(self.err(
                         &format!("{base}.region"),

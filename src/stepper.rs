@@ -887,9 +887,7 @@ impl Model {
                 self.choose_dt(self.last_max_speed)?
             } else {
                 let cap = self.choose_dt(0.0).unwrap_or(f64::INFINITY);
-                self.stabilization_dt = 0.0;
-                let h = elastic.map_or(0.0, |e| e.interval(cap.min(e.dt_e)));
-                self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), h);
+                self.set_step_terms(false, Some(cap.min(elastic.map_or(f64::INFINITY, |e| e.dt_e))));
                 let before = self.solution.clone();
                 let estimate = self.solve();
                 if estimate.is_err() {
@@ -1123,25 +1121,24 @@ impl Model {
             self.velocity_history = None;
             return None;
         }
-        let mid = match self.velocity_history.take() {
+        let velocity = &self.solution.velocity;
+        let (mid, mut kept) = match self.velocity_history.take() {
             Some((t_prev, prev))
                 if t_prev < self.time
-                    && prev.len() == self.solution.velocity.len()
+                    && prev.len() == velocity.len()
                     && self.boundary.next_event(t_prev).is_none_or(|ev| ev > self.time) =>
             {
                 let f = 0.5 * dt / (self.time - t_prev);
-                Some(
-                    self.solution
-                        .velocity
-                        .iter()
-                        .zip(&prev)
-                        .map(|(v, p)| v + f * (v - p))
-                        .collect(),
-                )
+                let mid = velocity.iter().zip(&prev).map(|(v, p)| v + f * (v - p)).collect();
+                (Some(mid), prev)
             }
-            _ => None,
+            Some((_, prev)) => (None, prev),
+            None => (None, Vec::new()),
         };
-        self.velocity_history = Some((self.time, self.solution.velocity.clone()));
+        // This step's field, kept in the last one's buffer.
+        kept.clear();
+        kept.extend_from_slice(velocity);
+        self.velocity_history = Some((self.time, kept));
         mid
     }
 

@@ -122,6 +122,12 @@ pub struct PopulationReport {
 }
 
 impl Swarm {
+    /// The particles inside the rectangle `[x0, x1] × [z0, z1]` (edges included).
+    pub fn in_rectangle(&self, x: [f64; 2], z: [f64; 2]) -> impl Iterator<Item = usize> + '_ {
+        (0..self.len())
+            .filter(move |&p| self.x[p] >= x[0] && self.x[p] <= x[1] && self.z[p] >= z[0] && self.z[p] <= z[1])
+    }
+
     pub fn len(&self) -> usize {
         self.x.len()
     }
