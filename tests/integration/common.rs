@@ -46,3 +46,31 @@ pub fn max_relative_error(reports: &[StepReport], k: usize) -> f64 {
         .filter_map(|r| r.analytic[k].map(|a| (r.probes[k] - a).abs() / a.abs()))
         .fold(0.0, f64::max)
 }
+
+/// Runs a scene to its end with the step of step k capped at `steps(dt_e, k)`
+/// (`dt_e` the scene's elastic step), calling `each` after every step.
+pub fn run_with_steps(
+    name: &str,
+    overrides: &[&str],
+    steps: impl Fn(f64, usize) -> f64,
+    mut each: impl FnMut(&Model, &StepReport),
+) -> Vec<StepReport> {
+    let scene = load(name, overrides);
+    let mut model = Model::new(scene.spec).expect("model");
+    let dt_e = model.elastic.expect("elastic").dt_e;
+    let mut reports = Vec::new();
+    let mut k = 0;
+    while !model.finished() {
+        model.time_control.dt_max = Some(steps(dt_e, k));
+        let r = model.step().unwrap_or_else(|e| panic!("{name}: {e}"));
+        each(&model, &r);
+        reports.push(r);
+        k += 1;
+    }
+    reports
+}
+
+/// A step that halves and doubles: dt_e, dt_e/2, dt_e/4, dt_e/2, dt_e, …
+pub fn changing_step(dt_e: f64, k: usize) -> f64 {
+    dt_e * [1.0, 0.5, 0.25, 0.5][k % 4]
+}

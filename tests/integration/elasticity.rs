@@ -1,7 +1,7 @@
 //! Maxwell visco-elasticity (eqs. 6–16) with stress-history smoothing:
 //! the benchmarks of docs/benchmarks.md B2 and the paper's §4 visco-elastic case.
 
-use crate::common::{max_relative_error, run};
+use crate::common::{changing_step, max_relative_error, run, run_with_steps};
 
 /// Max relative error of probe 0 over the rows with `t_min ≤ time ≤ t_max`.
 fn window_error(reports: &[vepic::StepReport], t_min: f64, t_max: f64) -> f64 {
@@ -187,9 +187,12 @@ fn maxwell_shear_peak_and_relaxation_rate() {
     // dt_e/4, …) and at the Courant step of the scene (dt = dt_e): the whole
     // history for t ≤ 2 against the analytic τ_xz(t).
     for case in ["dt_e", "changing"] {
-        let reports = run_with_steps("maxwell-shear.toml", &["time.end=2.0"], |dt_e, k| {
-            step_of(case, dt_e, k)
-        });
+        let reports = run_with_steps(
+            "maxwell-shear.toml",
+            &["time.end=2.0"],
+            |dt_e, k| step_of(case, dt_e, k),
+            |_, _| (),
+        );
         let e = max_relative_error(&reports, 0);
         println!(
             "μ = 100, exponential, {case}: max relative error {e:.2e} over {} steps",
@@ -269,21 +272,6 @@ fn stress_rotates_with_the_material() {
     assert!(comp < 1.5e-2, "component error {comp}");
 }
 
-/// Runs `scene` with `overrides`, the step of step k capped at `steps(dt_e, k)`.
-fn run_with_steps(scene: &str, overrides: &[&str], steps: impl Fn(f64, usize) -> f64) -> Vec<vepic::StepReport> {
-    let scene = crate::common::load(scene, overrides);
-    let mut model = vepic::Model::new(scene.spec).unwrap();
-    let dt_e = model.elastic.expect("elastic").dt_e;
-    let mut reports = Vec::new();
-    let mut k = 0;
-    while !model.finished() {
-        model.time_control.dt_max = Some(steps(dt_e, k));
-        reports.push(model.step().unwrap());
-        k += 1;
-    }
-    reports
-}
-
 /// The step sequences the visco-elastic tests run under: the Courant step
 /// (at most dt_e), dt_e/3, and a step that halves and doubles (dt_e, dt_e/2,
 /// dt_e/4, dt_e/2, …).
@@ -293,7 +281,7 @@ fn step_of(case: &str, dt_e: f64, k: usize) -> f64 {
     match case {
         "dt_e" => dt_e,
         "dt_e/3" => dt_e / 3.0,
-        _ => dt_e * [1.0, 0.5, 0.25, 0.5][k % 4],
+        _ => changing_step(dt_e, k),
     }
 }
 
@@ -308,7 +296,7 @@ fn step_of(case: &str, dt_e: f64, k: usize) -> f64 {
 fn deborah_number_moves_the_response_between_limits() {
     for case in STEP_CASES {
         let bound = 3.3e-4;
-        let reports = run_with_steps("deborah.toml", &[], |dt_e, k| step_of(case, dt_e, k));
+        let reports = run_with_steps("deborah.toml", &[], |dt_e, k| step_of(case, dt_e, k), |_, _| ());
         let e = max_relative_error(&reports, 0);
         println!(
             "De = 1, {case}: max relative error {e:.2e} over {} steps",

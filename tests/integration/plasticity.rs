@@ -1,7 +1,7 @@
 //! Brittle failure (paper §5.2, eqs. 31–36): von Mises yield in the
 //! visco-elastic build-up, and the yield surface under a changing step.
 
-use crate::common::{load, run};
+use crate::common::{changing_step, load, run, run_with_steps};
 use vepic::Model;
 
 /// The VEP build-up (`stress-buildup.toml` with von Mises τ_y = 0.015: pure
@@ -9,29 +9,28 @@ use vepic::Model;
 /// history scheme and a step sequence (`dt_max` of step k is `steps(k)`).
 /// Returns each step's (time, dt, mean τ_xx, mean plastic strain).
 fn vep_buildup(scheme: &str, smoothing: bool, steps: impl Fn(usize) -> f64, end: f64) -> Vec<(f64, f64, f64, f64)> {
-    let scene = load(
-        "stress-buildup.toml",
-        &[
-            "materials.body.yield={ cohesion = 0.015 }",
-            &format!("elasticity.scheme=\"{scheme}\""),
-            &format!("elasticity.smoothing={smoothing}"),
-            &format!("time.end={end}"),
-        ],
+    let (scheme, smoothing, end) = (
+        format!("elasticity.scheme=\"{scheme}\""),
+        format!("elasticity.smoothing={smoothing}"),
+        format!("time.end={end}"),
     );
-    let mut model = Model::new(scene.spec).unwrap();
-    let mut rows = Vec::new();
-    let mut k = 0;
-    while !model.finished() {
-        model.time_control.dt_max = Some(steps(k));
-        let r = model.step().unwrap();
-        assert!(r.nonlinear.converged, "{:?}", r.nonlinear);
-        let h = &model.swarm.history;
-        let n = model.swarm.len() as f64;
-        let eps = h.plastic_strain.iter().sum::<f64>() / n;
-        rows.push((r.time, r.dt, r.probes[0], eps));
-        k += 1;
-    }
-    rows
+    let overrides = ["materials.body.yield={ cohesion = 0.015 }", &scheme, &smoothing, &end];
+    let mut eps = Vec::new();
+    let reports = run_with_steps(
+        "stress-buildup.toml",
+        &overrides,
+        |_, k| steps(k),
+        |model, r| {
+            assert!(r.nonlinear.converged, "{:?}", r.nonlinear);
+            let h = &model.swarm.history;
+            eps.push(h.plastic_strain.iter().sum::<f64>() / model.swarm.len() as f64);
+        },
+    );
+    reports
+        .iter()
+        .zip(eps)
+        .map(|(r, eps)| (r.time, r.dt, r.probes[0], eps))
+        .collect()
 }
 
 /// The scheme's own visco-elastic stress after each step of `rows` with no
@@ -67,7 +66,6 @@ fn maxwell_recurrence(scheme: &str, smoothing: bool, rows: &[(f64, f64, f64, f64
 #[test]
 fn vep_buildup_yields_exactly_where_the_maxwell_stress_reaches_tau_y() {
     let dt_e = 0.05;
-    let cycle = [1.0, 0.5, 0.25, 0.5];
     let mut yielded_steps = 0;
     for (scheme, smoothing) in [
         ("exponential", true),
@@ -76,7 +74,7 @@ fn vep_buildup_yields_exactly_where_the_maxwell_stress_reaches_tau_y() {
         ("first_order", false),
     ] {
         for div in [1.0, 2.0, 5.0, 10.0, 0.0] {
-            let steps = |k: usize| if div > 0.0 { dt_e / div } else { dt_e * cycle[k % 4] };
+            let steps = |k: usize| if div > 0.0 { dt_e / div } else { changing_step(dt_e, k) };
             let rows = vep_buildup(scheme, smoothing, steps, 2.0);
             let reference = maxwell_recurrence(scheme, smoothing, &rows);
             let mut worst: f64 = 0.0;
@@ -108,7 +106,6 @@ fn vep_buildup_yields_exactly_where_the_maxwell_stress_reaches_tau_y() {
 fn vep_buildup_plastic_strain_matches_its_closed_form() {
     let closed = (0.01 - 0.015 / 2.0) * (3.0 - 4f64.ln());
     let dt_e = 0.05;
-    let cycle = [1.0, 0.5, 0.25, 0.5];
     let cases = [
         ("exponential", true, [5e-4, 2.5e-5, 5e-4]),
         ("exponential", false, [5e-4, 2.5e-5, 5e-4]),
@@ -119,7 +116,7 @@ fn vep_buildup_plastic_strain_matches_its_closed_form() {
             let steps = |k: usize| match case {
                 "dt_e" => dt_e,
                 "dt_e/5" => dt_e / 5.0,
-                _ => dt_e * cycle[k % 4],
+                _ => changing_step(dt_e, k),
             };
             let rows = vep_buildup(scheme, smoothing, steps, 3.0);
             let eps = rows.last().unwrap().3;
