@@ -12,8 +12,8 @@
 
 use rayon::prelude::*;
 
+use crate::model::Model;
 use crate::probe::{Quantity, particle_quantity};
-use crate::stepper::Model;
 
 /// What the particles are coloured by.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -79,6 +79,10 @@ pub enum Error {
     /// Output paths that would destroy an input or each other.
     #[error("{path}: {message}")]
     Output { path: PathBuf, message: String },
+    /// A parameter changed on a running model is out of range or names a
+    /// term the model does not have.
+    #[error("{0}")]
+    Parameter(String),
     /// A step failed.
     #[error("step {step} (t = {time:.6e}), {phase}: {message}")]
     Run {
@@ -94,7 +98,7 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         matches!(
             self,
-            Error::Scene { .. } | Error::Io { .. } | Error::Create { .. } | Error::Output { .. }
+            Error::Scene { .. } | Error::Io { .. } | Error::Create { .. } | Error::Output { .. } | Error::Parameter(_)
         )
     }
 }

@@ -9,32 +9,35 @@
 //! paper eq. 19); the pressure eliminated element by element with an
 //! augmented-Lagrangian iteration for incompressible materials and a sparse
 //! Cholesky factorisation whose symbolic part is computed once ([`stokes`]).
-//! Scenes are TOML files ([`scene`]); [`stepper::Model::step`] advances one
+//! Scenes are TOML files ([`scene`]); [`model::Model::step`] advances one
 //! time step. The library has no GUI dependency; the Rerun recorder
 //! ([`record`]) is behind the `rerun` feature.
 
 pub mod analytic;
-pub mod assembly;
 pub mod boundary;
 pub mod colour;
 pub mod error;
 pub mod geometry;
+pub mod history;
 pub mod material;
 pub mod mesh;
+pub mod model;
 pub mod nonlinear;
 pub mod output;
+pub mod particle_pass;
+pub mod plasticity;
 pub mod probe;
 #[cfg(feature = "rerun")]
 pub mod record;
 pub mod rheology;
 pub mod scene;
 pub mod stability;
-pub mod stepper;
 pub mod stokes;
 pub mod swarm;
+pub mod timing;
 
 pub use error::{Error, Result};
-pub use stepper::{Model, ModelSpec, StepReport};
+pub use model::{Model, ModelSpec, StepReport};
 pub mod bench;
 /// The window (feature `gui`); nothing in the core imports it.
 #[cfg(feature = "gui")]

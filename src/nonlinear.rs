@@ -32,7 +32,7 @@ pub enum NonlinearMethod {
     Anderson { depth: usize },
     /// Picard first, then Picard–Newton steps (the consistent tangent of the
     /// yield viscosity without its pressure dependence,
-    /// [`crate::assembly::newton_tangent`]) with a backtracking line search.
+    /// [`crate::plasticity::newton_tangent`]) with a backtracking line search.
     Newton,
 }
 

@@ -5,7 +5,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::stepper::{Model, StepReport};
+use crate::model::{Model, StepReport};
+use crate::timing::Stage;
 
 /// Writes `step,time,dt,wall_s,…` rows: solver statistics, the wall time
 /// of each phase of the step in seconds, then the probes.
@@ -29,8 +30,11 @@ impl CsvWriter {
         })?;
         let mut out = std::io::BufWriter::new(file);
         let mut header = String::from(
-            "step,time,dt,wall_s,pressure_iterations,divergence_residual,pressure_stalled,nonlinear_iterations,nonlinear_residual,nonlinear_converged,yielding,particles,added,removed,max_speed,particle_s,assembly_s,factorisation_s,solve_s,history_s,advection_s,population_s",
+            "step,time,dt,wall_s,pressure_iterations,divergence_residual,pressure_stalled,nonlinear_iterations,nonlinear_residual,nonlinear_converged,yielding,particles,added,removed,max_speed",
         );
+        for stage in Stage::ALL {
+            header.push_str(&format!(",{}_s", stage.name()));
+        }
         for p in &model.probes {
             header.push(',');
             header.push_str(&p.name);
@@ -68,17 +72,8 @@ impl CsvWriter {
             r.population.removed,
             r.max_speed
         );
-        let t = &r.times;
-        for s in [
-            t.particle_pass,
-            t.assembly,
-            t.factorisation,
-            t.solve,
-            t.history,
-            t.advection,
-            t.population,
-        ] {
-            row.push_str(&format!(",{s:.4e}"));
+        for (_, seconds) in r.times.iter() {
+            row.push_str(&format!(",{seconds:.4e}"));
         }
         for (k, p) in model.probes.iter().enumerate() {
             row.push_str(&format!(",{:.10e}", r.probes[k]));

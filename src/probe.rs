@@ -3,8 +3,8 @@
 
 use crate::analytic::Analytic;
 use crate::mesh::{Location, Mesh};
+use crate::model::Model;
 use crate::rheology::{invariant, strain_rate, yield_scale};
-use crate::stepper::Model;
 
 /// What a probe reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

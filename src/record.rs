@@ -19,8 +19,8 @@
 //!   probes/<name>/analytic         Scalars, where the probe has an analytic value
 //!   solver/nonlinear/{iterations,residual,velocity_change,yielding}
 //!   solver/stokes/{pressure_iterations,divergence_residual}
-//!   solver/times                   Scalars, one series per phase (ms): particle_pass, assembly,
-//!                                  factorisation, solve, advection, history, population, total
+//!   solver/times                   Scalars, one series per stage (ms), in step order: the names
+//!                                  of `timing::Stage` (particle_pass … population), then total
 //!   solver/step/{dt,max_speed,particles,added,removed}
 //! ```
 //!
@@ -39,8 +39,8 @@ use rerun::blueprint::{
 use rerun::{EntityPath, EntityPathPart, RecordingStream, Rgba32};
 
 use crate::colour::{ColourField, Colouring, yield_classes};
+use crate::model::{Model, StepReport};
 use crate::scene::Scene;
-use crate::stepper::{Model, StepReport};
 
 /// Class id of a particle below yield.
 pub const CLASS_ELASTIC_VISCOUS: u16 = 0;
@@ -141,18 +141,6 @@ pub struct Recorder {
     colours: Vec<[u8; 4]>,
     classes: Vec<u16>,
 }
-
-/// Series names of `solver/times`, in the order logged.
-const PHASES: [&str; 8] = [
-    "particle_pass",
-    "assembly",
-    "factorisation",
-    "solve",
-    "advection",
-    "history",
-    "population",
-    "total",
-];
 
 /// Colours of the probe series, in turn (colorous' Tableau 10).
 fn series_colour(k: usize) -> Rgba32 {
@@ -392,8 +380,8 @@ impl Recorder {
         self.static_log(
             "solver/times",
             &rerun::SeriesLines::new()
-                .with_names(PHASES)
-                .with_colors((0..PHASES.len()).map(series_colour)),
+                .with_names(crate::timing::Stage::ALL.iter().map(|s| s.name()).chain(["total"]))
+                .with_colors((0..=crate::timing::Stage::ALL.len()).map(series_colour)),
         )
     }
 
@@ -419,17 +407,7 @@ impl Recorder {
         self.scalar("solver/stokes/divergence_residual", r.stokes.divergence_residual)?;
         let t = &r.times;
         // One entity with a series per phase: one chunk a step instead of eight.
-        let ms = [
-            t.particle_pass,
-            t.assembly,
-            t.factorisation,
-            t.solve,
-            t.advection,
-            t.history,
-            t.population,
-            t.total,
-        ]
-        .map(|s| 1e3 * s);
+        let ms: Vec<f64> = t.iter().map(|(_, s)| 1e3 * s).chain([1e3 * t.total]).collect();
         self.log("solver/times", &rerun::Scalars::new(ms))?;
         self.scalar("solver/step/dt", r.dt)?;
         self.scalar("solver/step/max_speed", r.max_speed)?;

@@ -19,10 +19,10 @@ use crate::error::{Error, Result, SceneLocation};
 use crate::geometry::{Region, Shape, material_at};
 use crate::material::Material;
 use crate::mesh::Mesh;
+use crate::model::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
 use crate::nonlinear::NonlinearMethod;
 use crate::probe::{Probe, Quantity, Site};
 use crate::rheology::{ElasticSettings, HistoryScheme};
-use crate::stepper::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
 use crate::stokes::StokesSettings;
 use crate::swarm::Population;
 

@@ -15,8 +15,8 @@ use std::path::Path;
 use anyhow::Context;
 
 use crate::error::Error;
+use crate::model::Model;
 use crate::scene::Scene;
-use crate::stepper::Model;
 
 /// The schemes compared.
 pub const SCHEMES: [(&str, &[&str]); 3] = [

@@ -87,13 +87,13 @@ pub struct ElementCoefficients {
     pub density: Vec<f64>,
     /// Free-surface stabilisation on each element's top face, `θ Δt g Δρ`
     /// (empty: none): adds `s ∫ N_a N_b dx` to the `v_z` of the two top nodes
-    /// ([`crate::stepper::Model`]'s `add_surface_stiffness` derives it).
+    /// ([`crate::model::Model`]'s `add_surface_stiffness` derives it).
     pub surface_stiffness: Vec<f64>,
     /// Newton correction of each element matrix (empty: Picard);
-    /// [`crate::assembly::newton_tangent`].
+    /// [`crate::plasticity::newton_tangent`].
     pub tangent: Vec<[f64; 64]>,
     /// The uniform-stress law of each mixed element that carries stress
-    /// history ([`crate::assembly::gather_coefficients`]); the default (zero
+    /// history ([`crate::particle_pass::gather_coefficients`]); the default (zero
     /// viscosity) marks an element under the arithmetic rule.
     pub uniform_stress: Vec<UniformStress>,
 }
@@ -162,7 +162,7 @@ pub struct StokesStats {
     /// The iteration stopped short of the tolerance because the residual no
     /// longer fell (an iteration reduced it by less than half) while within
     /// [`STALL_FACTOR`] × the tolerance: the solution is accepted, but not
-    /// as converged. [`crate::stepper::Model::step`] warns about it, and a
+    /// as converged. [`crate::model::Model::step`] warns about it, and a
     /// scene with `strict_convergence` stops.
     pub stalled: bool,
     pub assembly_s: f64,

@@ -14,8 +14,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 
+use crate::model::Model;
 use crate::scene::Scene;
-use crate::stepper::{Model, PhaseTimes};
+use crate::timing::{Stage, StageTimes};
 
 pub mod plot;
 pub mod report;
@@ -40,7 +41,7 @@ pub struct BenchRow {
     pub factor_nnz: usize,
     pub factor_flops: f64,
     /// Medians over the timed steps.
-    pub times: PhaseTimes,
+    pub times: StageTimes,
     pub floor_s: f64,
     /// Max relative error of the first analytic probe over the timed steps.
     pub error: Option<f64>,
@@ -95,7 +96,7 @@ pub fn time_resolution(
     ];
     let s = Scene::from_text(&scene.path, &scene.text, &over)?;
     let mut model = Model::new(s.spec)?;
-    let mut samples: Vec<PhaseTimes> = Vec::new();
+    let mut samples: Vec<StageTimes> = Vec::new();
     let mut error: Option<f64> = None;
     for k in 0..warmup + steps {
         let r = model.step().with_context(|| format!("bench at {n}²"))?;
@@ -153,14 +154,20 @@ pub fn run_bench(
         eprintln!("timing {n} × {n} …");
         rows.push(time_resolution(&scene, n, per_cell, warmup, steps, rates)?);
     }
-    let mut csv = String::from(
-        "resolution,particles,equations,factor_nnz,factor_mflop,particle_pass_ms,assembly_ms,factorisation_ms,solve_ms,history_ms,advection_ms,population_ms,total_ms,floor_ms,ratio_to_floor,max_rel_error\n",
+    let mut csv = format!(
+        "resolution,particles,equations,factor_nnz,factor_mflop{},total_ms,floor_ms,ratio_to_floor,max_rel_error\n",
+        Stage::header(",", "_ms")
     );
     let mut md = format!(
         "Scene: {} — {} particles per cell; median of {steps} steps after {warmup} warm-up steps.\n\
          Machine: {} threads, copy bandwidth {:.2} GB/s, dense Cholesky {:.2} GFLOP/s.\n\n\
-         | elements | particles | equations | nnz(L) | MFLOP | particles ms | assembly ms | factor ms | solve ms | history ms | advect ms | population ms | **total ms** | floor ms | × floor | max rel. error |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         | elements | particles | equations | nnz(L) | MFLOP{} | **total ms** | floor ms | × floor | max rel. error |\n\
+         |---|---|---|---|---|{}---|---|---|---|\n",
+        Stage::ALL
+            .iter()
+            .map(|s| format!(" | {} ms", s.label()))
+            .collect::<String>(),
+        "---|".repeat(Stage::ALL.len()),
         scene.title,
         per_cell,
         rayon::current_num_threads(),
@@ -171,29 +178,29 @@ pub fn run_bench(
         let t = &r.times;
         let err = r.error.map_or(String::new(), |e| format!("{:.3e}", e));
         csv.push_str(&format!(
-            "{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{}\n",
+            "{},{},{},{},{:.2}{},{:.3},{:.3},{:.2},{}\n",
             r.resolution * r.resolution,
             r.particles,
             r.equations,
             r.factor_nnz,
             r.factor_flops / 1e6,
-            1e3 * t.particle_pass,
-            1e3 * t.assembly,
-            1e3 * t.factorisation,
-            1e3 * t.solve,
-            1e3 * t.history,
-            1e3 * t.advection,
-            1e3 * t.population,
+            t.cells_ms(",", 3),
             1e3 * t.total,
             1e3 * r.floor_s,
             t.total / r.floor_s,
             err
         ));
         md.push_str(&format!(
-            "| {n}² | {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | **{:.2}** | {:.2} | {:.1} | {} |\n",
-            r.particles, r.equations, r.factor_nnz, r.factor_flops / 1e6,
-            1e3 * t.particle_pass, 1e3 * t.assembly, 1e3 * t.factorisation, 1e3 * t.solve, 1e3 * t.history,
-            1e3 * t.advection, 1e3 * t.population, 1e3 * t.total, 1e3 * r.floor_s, t.total / r.floor_s, err,
+            "| {n}² | {} | {} | {} | {:.1}{} | **{:.2}** | {:.2} | {:.1} | {} |\n",
+            r.particles,
+            r.equations,
+            r.factor_nnz,
+            r.factor_flops / 1e6,
+            t.cells_ms(" | ", 2),
+            1e3 * t.total,
+            1e3 * r.floor_s,
+            t.total / r.floor_s,
+            err,
             n = r.resolution
         ));
     }

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use super::PARTICLE_BYTES_PER_STEP;
 use super::sweep::{BenchScene, Norm, Run};
 use crate::scene::estimated_memory;
+use crate::timing::Stage;
 
 /// Underworld2 2.17.3 on the Maxwell simple shear (its own version of the
 /// benchmark, 20 particles per cell, dt_e = 0.1 α, dt = dt_e/3), measured on
@@ -63,16 +64,22 @@ fn opt(v: Option<u64>) -> String {
     v.map_or(String::new(), |v| v.to_string())
 }
 
-/// The CSV header; one column per field of [`csv`]'s rows.
-pub const CSV_HEADER: &str = "scene,sweep,value,nx,nz,per_cell,dt,dt_e,status,steps,model_time,error,\
-wall_per_step_ms,time_to_solution_s,setup_s,particle_pass_ms,assembly_ms,factorisation_ms,solve_ms,history_ms,\
-advection_ms,population_ms,particles,equations,matrix_nnz,factor_nnz,factor_mflop,floor_ms,ratio_to_floor,\
+/// The CSV header; one column per field of [`csv`]'s rows (the stage
+/// columns after `setup_s` are [`Stage::header`]'s).
+pub fn csv_header() -> String {
+    format!(
+        "scene,sweep,value,nx,nz,per_cell,dt,dt_e,status,steps,model_time,error,wall_per_step_ms,time_to_solution_s,setup_s{},{CSV_HEADER_TAIL}",
+        Stage::header(",", "_ms")
+    )
+}
+
+const CSV_HEADER_TAIL: &str = "particles,equations,matrix_nnz,factor_nnz,factor_mflop,floor_ms,ratio_to_floor,\
 swarm_bytes,system_bytes,bytes_per_particle,bytes_per_dof,estimated_bytes,peak_rss_bytes,baseline_rss_bytes,pareto,\
 overrides,message";
 
 /// `bench.csv`.
 pub fn csv(runs: &[Run], machine: &Machine) -> String {
-    let mut s = String::from(CSV_HEADER);
+    let mut s = csv_header();
     s.push('\n');
     for run in runs {
         let r = &run.result;
@@ -87,7 +94,7 @@ pub fn csv(runs: &[Run], machine: &Machine) -> String {
         };
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{:e},{:e},{},{},{:e},{:e},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.3},{:.4},{:.2},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{:e},{:e},{},{},{:e},{:e},{:.4},{:.4},{:.4}{},{},{},{},{},{:.3},{:.4},{:.2},{},{},{},{},{},{},{},{},{},{}",
             run.scene,
             csv_field(run.sweep),
             run.value,
@@ -103,13 +110,7 @@ pub fn csv(runs: &[Run], machine: &Machine) -> String {
             1e3 * t.total,
             r.time_to_solution_s,
             r.setup_s,
-            1e3 * t.particle_pass,
-            1e3 * t.assembly,
-            1e3 * t.factorisation,
-            1e3 * t.solve,
-            1e3 * t.history,
-            1e3 * t.advection,
-            1e3 * t.population,
+            t.cells_ms(",", 4),
             r.particles,
             r.equations,
             r.matrix_nnz,
@@ -275,10 +276,16 @@ pub fn markdown(runs: &[Run], scenes: &[BenchScene], machine: &Machine, quick: b
 }
 
 fn phase_section(md: &mut String, runs: &[&Run], machine: &Machine) {
-    md.push_str(
+    let _ = write!(
+        md,
         "\n### Phase split of the resolution sweeps (median ms per step)\n\n\
-         | scene | elements | particles | equations | nnz(L) | MFLOP | particles | assembly | factor | solve | history | advect | population | **total** | floor | × floor |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         | scene | elements | particles | equations | nnz(L) | MFLOP{} | **total** | floor | × floor |\n\
+         |---|---|---|---|---|---|{}---|---|---|\n",
+        Stage::ALL
+            .iter()
+            .map(|s| format!(" | {}", s.label()))
+            .collect::<String>(),
+        "---|".repeat(Stage::ALL.len())
     );
     for run in runs {
         let r = &run.result;
@@ -286,7 +293,7 @@ fn phase_section(md: &mut String, runs: &[&Run], machine: &Machine) {
         let floor = machine.floor_s(run);
         let _ = writeln!(
             md,
-            "| {} | {}×{} | {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | **{:.2}** | {:.2} | {:.1} |",
+            "| {} | {}×{} | {} | {} | {} | {:.1}{} | **{:.2}** | {:.2} | {:.1} |",
             run.scene,
             r.nx,
             r.nz,
@@ -294,13 +301,7 @@ fn phase_section(md: &mut String, runs: &[&Run], machine: &Machine) {
             r.equations,
             r.factor_nnz,
             r.factor_flops / 1e6,
-            1e3 * t.particle_pass,
-            1e3 * t.assembly,
-            1e3 * t.factorisation,
-            1e3 * t.solve,
-            1e3 * t.history,
-            1e3 * t.advection,
-            1e3 * t.population,
+            t.cells_ms(" | ", 2),
             1e3 * t.total,
             1e3 * floor,
             t.total / floor
@@ -452,7 +453,7 @@ fn reference_section(md: &mut String, runs: &[Run]) {
         .filter_map(|&(n, lo, hi)| {
             comp.iter().find(|r| r.result.nx == n).map(|r| {
                 let t = &r.result.times;
-                let v = t.assembly + t.factorisation + t.solve;
+                let v = t.get(Stage::Assembly) + t.get(Stage::Factorisation) + t.get(Stage::Solve);
                 format!(
                     "| {n}² | {:.2} | {:.2} | {:.0}–{:.0} | {:.0}–{:.0}× |",
                     1e3 * v,

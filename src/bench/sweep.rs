@@ -20,9 +20,10 @@ use std::time::Instant;
 
 use anyhow::Context;
 
+use crate::model::Model;
 use crate::scene::{Scene, estimated_memory};
-use crate::stepper::{Model, PhaseTimes};
 use crate::swarm::Swarm;
+use crate::timing::{Stage, StageTimes};
 
 /// How the error of a run is normalised.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -335,7 +336,7 @@ pub struct CaseResult {
     pub error: f64,
     /// Medians over the steps after the first (which also does the symbolic
     /// factorisation's first use and, for elastic scenes, the spin prediction).
-    pub times: PhaseTimes,
+    pub times: StageTimes,
     /// Wall time of `Model::new`.
     pub setup_s: f64,
     /// Wall time from the start of `Model::new` to the end time.
@@ -380,19 +381,9 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Medians of each phase.
-pub fn median_times(samples: &[PhaseTimes]) -> PhaseTimes {
-    let pick = |f: fn(&PhaseTimes) -> f64| median(samples.iter().map(f).collect());
-    PhaseTimes {
-        particle_pass: pick(|t| t.particle_pass),
-        assembly: pick(|t| t.assembly),
-        factorisation: pick(|t| t.factorisation),
-        solve: pick(|t| t.solve),
-        advection: pick(|t| t.advection),
-        history: pick(|t| t.history),
-        population: pick(|t| t.population),
-        total: pick(|t| t.total),
-    }
+/// Medians of each stage.
+pub fn median_times(samples: &[StageTimes]) -> StageTimes {
+    StageTimes::combine(samples, |v| median(std::mem::take(v)))
 }
 
 /// Bound on the steps of one run (the shortest sweep step over the longest
@@ -520,13 +511,6 @@ impl CaseResult {
             ("steps", self.steps.to_string()),
             ("model_time", format!("{:?}", self.model_time)),
             ("error", format!("{:?}", self.error)),
-            ("particle_pass", format!("{:?}", t.particle_pass)),
-            ("assembly", format!("{:?}", t.assembly)),
-            ("factorisation", format!("{:?}", t.factorisation)),
-            ("solve", format!("{:?}", t.solve)),
-            ("advection", format!("{:?}", t.advection)),
-            ("history", format!("{:?}", t.history)),
-            ("population", format!("{:?}", t.population)),
             ("total", format!("{:?}", t.total)),
             ("setup_s", format!("{:?}", self.setup_s)),
             ("time_to_solution_s", format!("{:?}", self.time_to_solution_s)),
@@ -539,6 +523,9 @@ impl CaseResult {
             ("system_bytes", self.system_bytes.to_string()),
             ("estimated_bytes", self.estimated_bytes.to_string()),
         ];
+        for (stage, seconds) in t.iter() {
+            f.push((stage.name(), format!("{seconds:?}")));
+        }
         if let Some(p) = self.peak_rss_bytes {
             f.push(("peak_rss_bytes", p.to_string()));
         }
@@ -579,15 +566,13 @@ impl CaseResult {
             steps: int("steps")? as u64,
             model_time: num("model_time")?,
             error: num("error")?,
-            times: PhaseTimes {
-                particle_pass: num("particle_pass")?,
-                assembly: num("assembly")?,
-                factorisation: num("factorisation")?,
-                solve: num("solve")?,
-                advection: num("advection")?,
-                history: num("history")?,
-                population: num("population")?,
-                total: num("total")?,
+            times: {
+                let mut t = StageTimes::default();
+                t.total = num("total")?;
+                for stage in Stage::ALL {
+                    t.set(stage, num(stage.name())?);
+                }
+                t
             },
             setup_s: num("setup_s")?,
             time_to_solution_s: num("time_to_solution_s")?,

@@ -357,17 +357,8 @@ pub fn status_line(ui: &mut egui::Ui, app: &VepicApp) {
         if !app.hide_timings {
             let t = &r.times;
             let ms = |s: f64| format!("{:.0}", s * 1e3);
-            parts.push(format!(
-                "{} ms/step = particles {} + assembly {} + factor {} + solve {} + advection {} + history {} + population {}",
-                ms(t.total),
-                ms(t.particle_pass),
-                ms(t.assembly),
-                ms(t.factorisation),
-                ms(t.solve),
-                ms(t.advection),
-                ms(t.history),
-                ms(t.population)
-            ));
+            let stages: Vec<String> = t.iter().map(|(s, v)| format!("{} {}", s.label(), ms(v))).collect();
+            parts.push(format!("{} ms/step = {}", ms(t.total), stages.join(" + ")));
         }
     }
     if !app.hide_timings {

@@ -19,6 +19,7 @@ use super::particles::Instance;
 use super::{RecorderFactory, StepRecorder};
 use crate::colour::{ColourField, Colouring, Range};
 use crate::material::Material;
+use crate::model::MaterialChange;
 use crate::rheology::ElasticSettings;
 use crate::scene::Scene;
 use crate::{Model, StepReport};
@@ -350,38 +351,23 @@ impl State {
                 shear_modulus,
                 cohesion,
             } => {
-                let Some(m) = self.model.materials.get_mut(index) else {
-                    return;
+                let change = MaterialChange {
+                    viscosity: Some(viscosity),
+                    shear_modulus,
+                    cohesion,
                 };
-                if viscosity.is_finite() && viscosity > 0.0 {
-                    m.viscosity = viscosity;
+                if let Err(e) = self.model.change_material(index, change) {
+                    self.message = Some(format!("the change was not applied: {e}"));
                 }
-                // Which terms exist is fixed when the model is built (see
-                // `Model::refresh_materials`): only existing moduli change.
-                if let (Some(mu), Some(old)) = (shear_modulus, m.shear_modulus.as_mut())
-                    && mu.is_finite()
-                    && mu > 0.0
-                {
-                    *old = mu;
-                }
-                if let (Some(c), Some(law)) = (cohesion, m.yield_law.as_mut())
-                    && c.is_finite()
-                    && c >= 0.0
-                {
-                    law.cohesion = c;
-                }
-                self.model.refresh_materials();
             }
             Command::SetDtMax(dt) => {
-                self.model.time_control.dt_max = dt.filter(|d| d.is_finite() && *d > 0.0);
+                if let Err(e) = self.model.set_dt_max(dt) {
+                    self.message = Some(format!("the change was not applied: {e}"));
+                }
             }
             Command::SetDtE(dt_e) => {
-                if let Some(e) = self.model.elastic.as_mut()
-                    && dt_e.is_finite()
-                    && dt_e > 0.0
-                {
-                    e.dt_e = dt_e;
-                    self.model.refresh_materials();
+                if let Err(e) = self.model.set_dt_e(dt_e) {
+                    self.message = Some(format!("the change was not applied: {e}"));
                 }
             }
             Command::SetColouring(c) => {

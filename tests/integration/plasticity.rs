@@ -215,9 +215,11 @@ fn changed_yield_stress_acts_on_the_next_step() {
     while model.time < 2.0 {
         model.step().unwrap();
     }
-    let law = model.materials[0].yield_law.as_mut().unwrap();
-    law.cohesion = 0.01;
-    model.refresh_materials();
+    let change = vepic::model::MaterialChange {
+        cohesion: Some(0.01),
+        ..Default::default()
+    };
+    model.change_material(0, change).unwrap();
     let r = model.step().unwrap();
     assert!((r.probes[0] - 0.01).abs() < 1e-12, "{}", r.probes[0]);
 }

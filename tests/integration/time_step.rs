@@ -3,8 +3,8 @@
 //! solve (free surface, stabilisation, elasticity without smoothing).
 
 use crate::common::load;
+use vepic::model::COURANT_TOLERANCE;
 use vepic::scene::Scene;
-use vepic::stepper::COURANT_TOLERANCE;
 use vepic::{Model, StepReport};
 
 /// Plate flexure (free-surface top, so the step is chosen before the solve)

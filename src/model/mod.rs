@@ -16,19 +16,22 @@
 
 use std::time::Instant;
 
-use crate::assembly::{Plasticity, gather_coefficients, newton_tangent, update_history, yield_scales};
 use crate::boundary::{Boundary, Side, SideCondition};
 use crate::error::{Error, Phase, Result};
 use crate::geometry::{Region, material_at};
+use crate::history::update_history;
 use crate::material::Material;
 use crate::mesh::Mesh;
 use crate::nonlinear::{Anderson, NonlinearMethod};
+use crate::particle_pass::gather_coefficients;
+use crate::plasticity::{Plasticity, newton_tangent, yield_scales};
 use crate::probe::{Probe, Tracer};
 use crate::rheology::{ElasticSettings, MaterialTable, Terms};
 use crate::stokes::{
     Assembled, ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
 };
 use crate::swarm::{Population, PopulationReport, Swarm};
+use crate::timing::{Stage, StageTimes};
 
 /// Largest element aspect ratio a moving wall may make before the run stops
 /// (without it a wall closing the box would shrink the Courant step forever).
@@ -143,22 +146,13 @@ pub struct NonlinearStats {
     pub yielding: usize,
 }
 
-/// Wall-clock seconds of each phase of one step.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct PhaseTimes {
-    /// Particle pass (moments, forces).
-    pub particle_pass: f64,
-    /// Element matrices and sparse assembly.
-    pub assembly: f64,
-    pub factorisation: f64,
-    /// Triangular solves and pressure iterations.
-    pub solve: f64,
-    pub advection: f64,
-    /// Stress and pressure update of the particles.
-    pub history: f64,
-    /// Relocation, population control and weights.
-    pub population: f64,
-    pub total: f64,
+/// A change to one material on the running model ([`Model::change_material`]);
+/// `None` leaves a parameter as it is.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MaterialChange {
+    pub viscosity: Option<f64>,
+    pub shear_modulus: Option<f64>,
+    pub cohesion: Option<f64>,
 }
 
 /// What one step did.
@@ -172,7 +166,7 @@ pub struct StepReport {
     pub dt: f64,
     pub stokes: StokesStats,
     pub population: PopulationReport,
-    pub times: PhaseTimes,
+    pub times: StageTimes,
     /// Probe values at `time`, in the order of [`Model::probes`].
     pub probes: Vec<f64>,
     /// Analytic values, where the probe has one.
@@ -411,11 +405,91 @@ impl Model {
         self.solver.factor_flops()
     }
 
-    /// Re-reads the yield laws (and the coefficient table, which is also
-    /// rebuilt from `materials` every step), so a parameter changed between
-    /// steps (a slider) acts on the next one. Which terms exist is decided once: adding a shear modulus
-    /// to a scene that had none needs a new model.
-    pub fn refresh_materials(&mut self) {
+    /// Changes one material's parameters between steps (the window's
+    /// sliders) and keeps the coefficient table and the yield laws
+    /// consistent with them, so the change acts on the next step. Which terms
+    /// exist is decided when the model is built: a shear modulus or a
+    /// cohesion for a material that has none is refused (that needs a new
+    /// model). Values must be finite, the viscosity and modulus positive,
+    /// the cohesion non-negative.
+    pub fn change_material(&mut self, index: usize, change: MaterialChange) -> Result<()> {
+        let bad = |message: String| Err(Error::Parameter(message));
+        let Some(m) = self.materials.get(index) else {
+            return bad(format!(
+                "there is no material {index} ({} in the scene)",
+                self.materials.len()
+            ));
+        };
+        let name = &m.name;
+        if let Some(eta) = change.viscosity
+            && !(eta.is_finite() && eta > 0.0)
+        {
+            return bad(format!("viscosity of `{name}` must be positive and finite, not {eta}"));
+        }
+        if let Some(mu) = change.shear_modulus {
+            if m.shear_modulus.is_none() {
+                return bad(format!("`{name}` has no shear modulus: elasticity needs a new model"));
+            }
+            if !(mu.is_finite() && mu > 0.0) {
+                return bad(format!(
+                    "shear modulus of `{name}` must be positive and finite, not {mu}"
+                ));
+            }
+        }
+        if let Some(c) = change.cohesion {
+            if m.yield_law.is_none() {
+                return bad(format!("`{name}` has no yield law: yield needs a new model"));
+            }
+            if !(c.is_finite() && c >= 0.0) {
+                return bad(format!("cohesion of `{name}` must be non-negative and finite, not {c}"));
+            }
+        }
+        let m = &mut self.materials[index];
+        if let Some(eta) = change.viscosity {
+            m.viscosity = eta;
+        }
+        if let (Some(mu), Some(old)) = (change.shear_modulus, m.shear_modulus.as_mut()) {
+            *old = mu;
+        }
+        if let (Some(c), Some(law)) = (change.cohesion, m.yield_law.as_mut()) {
+            law.cohesion = c;
+        }
+        self.materials_changed();
+        Ok(())
+    }
+
+    /// Changes the elastic observation interval `dt_e` (paper §3) between
+    /// steps; refused in a scene without elasticity.
+    pub fn set_dt_e(&mut self, dt_e: f64) -> Result<()> {
+        let Some(e) = self.elastic.as_mut() else {
+            return Err(Error::Parameter("the scene has no elasticity, so no dt_e".into()));
+        };
+        if !(dt_e.is_finite() && dt_e > 0.0) {
+            return Err(Error::Parameter(format!(
+                "dt_e must be positive and finite, not {dt_e}"
+            )));
+        }
+        e.dt_e = dt_e;
+        self.materials_changed();
+        Ok(())
+    }
+
+    /// Changes the cap on the time step (None: the Courant limit alone).
+    pub fn set_dt_max(&mut self, dt_max: Option<f64>) -> Result<()> {
+        if let Some(dt) = dt_max
+            && !(dt.is_finite() && dt > 0.0)
+        {
+            return Err(Error::Parameter(format!(
+                "dt_max must be positive and finite, not {dt}"
+            )));
+        }
+        self.time_control.dt_max = dt_max;
+        Ok(())
+    }
+
+    /// Rebuilds what depends on the materials: the coefficient table (also
+    /// rebuilt every step) and the yield laws.
+    fn materials_changed(&mut self) {
         self.table = MaterialTable::for_step(&self.materials, self.elastic.as_ref(), self.table.interval);
         self.plasticity.laws = self.materials.iter().map(|m| m.yield_law.clone()).collect();
         // A changed parameter changes the flow at once: no extrapolation across it.
@@ -433,7 +507,7 @@ impl Model {
 
     /// Solves at the current configuration without moving anything; returns
     /// the solver statistics and the phase times of the solve.
-    pub fn solve(&mut self) -> Result<(StokesStats, PhaseTimes)> {
+    pub fn solve(&mut self) -> Result<(StokesStats, StageTimes)> {
         self.solve_nonlinear().map(|(s, t, _)| (s, t))
     }
 
@@ -442,8 +516,8 @@ impl Model {
     /// (the previous step's for the first), assembles, checks the residual
     /// of the last iterate in the new system, and solves again until the
     /// velocity change and the residual are below tolerance.
-    pub fn solve_nonlinear(&mut self) -> Result<(StokesStats, PhaseTimes, NonlinearStats)> {
-        let mut times = PhaseTimes::default();
+    pub fn solve_nonlinear(&mut self) -> Result<(StokesStats, StageTimes, NonlinearStats)> {
+        let mut times = StageTimes::default();
         let mut nl = NonlinearStats::default();
         let plastic = self.terms.plastic;
         self.constraints = self.boundary.constraints(&self.mesh, self.time);
@@ -499,14 +573,13 @@ impl Model {
                     &self.swarm,
                     &self.table,
                     &self.plasticity,
-                    &self.solution.velocity,
-                    &self.solution.pressure,
+                    &self.solution,
                     &mut self.coefficients,
                 );
-                times.particle_pass += t0.elapsed().as_secs_f64();
+                times.add_since(Stage::ParticlePass, t0);
                 let t1 = Instant::now();
                 let asm_n = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
-                times.assembly += t1.elapsed().as_secs_f64();
+                times.add_since(Stage::Assembly, t1);
                 self.coefficients.tangent.clear();
                 stats = self.solve_step(&asm_n, &mut times)?;
                 let full: Vec<f64> = self
@@ -619,7 +692,7 @@ impl Model {
 
     /// The yield scales of the current solution (with yield), the particle
     /// pass, the boundary terms and the assembly of the system they give.
-    fn prepare_system(&mut self, plastic: bool, scale: &mut Vec<f64>, times: &mut PhaseTimes) -> Assembled {
+    fn prepare_system(&mut self, plastic: bool, scale: &mut Vec<f64>, times: &mut StageTimes) -> Assembled {
         let t0 = Instant::now();
         if plastic {
             yield_scales(
@@ -627,8 +700,7 @@ impl Model {
                 &self.swarm,
                 &self.table,
                 &self.plasticity,
-                &self.solution.velocity,
-                &self.solution.pressure,
+                &self.solution,
                 scale,
             );
         }
@@ -642,15 +714,15 @@ impl Model {
         );
         self.add_hydrostatic_tractions();
         self.add_surface_stiffness();
-        times.particle_pass += t0.elapsed().as_secs_f64();
+        times.add_since(Stage::ParticlePass, t0);
         let t1 = Instant::now();
         let asm = self.solver.assemble(&self.mesh, &self.constraints, &self.coefficients);
-        times.assembly += t1.elapsed().as_secs_f64();
+        times.add_since(Stage::Assembly, t1);
         asm
     }
 
     /// One linear solve of the assembled system into `self.solution`.
-    fn solve_step(&mut self, asm: &Assembled, times: &mut PhaseTimes) -> Result<StokesStats> {
+    fn solve_step(&mut self, asm: &Assembled, times: &mut StageTimes) -> Result<StokesStats> {
         let stats = self
             .solver
             .solve_assembled(
@@ -661,8 +733,8 @@ impl Model {
                 &mut self.solution,
             )
             .map_err(|e| self.run_error(Phase::Solve, e.to_string()))?;
-        times.factorisation += stats.factorisation_s;
-        times.solve += stats.solve_s;
+        times.add(Stage::Factorisation, stats.factorisation_s);
+        times.add(Stage::Solve, stats.solve_s);
         self.check_solution(&stats)?;
         Ok(stats)
     }
@@ -929,7 +1001,7 @@ impl Model {
         };
         let mut first_pass = redone == 0;
         // Phase times of the solves redone, added to the one kept.
-        let mut discarded = PhaseTimes::default();
+        let mut discarded = StageTimes::default();
         let (stokes, mut times, nonlinear, max_speed) = loop {
             self.set_step_terms(stabilized, dt_before);
             if extrapolate && first_pass && !self.previous_solution.velocity.is_empty() {
@@ -941,14 +1013,7 @@ impl Model {
                 }
             }
             let (stokes, mut times, nonlinear) = self.solve_nonlinear()?;
-            for (t, d) in [
-                (&mut times.particle_pass, discarded.particle_pass),
-                (&mut times.assembly, discarded.assembly),
-                (&mut times.factorisation, discarded.factorisation),
-                (&mut times.solve, discarded.solve),
-            ] {
-                *t += d;
-            }
+            times.accumulate(&discarded);
             let max_speed = self.max_speed();
             // A step chosen before the solve is checked against the Courant
             // limit of the speed the solve gives, and the solve redone with
@@ -1000,8 +1065,7 @@ impl Model {
                 &self.table,
                 &weights,
                 &self.plasticity,
-                &self.solution.velocity,
-                &self.solution.pressure,
+                &self.solution,
                 &self.coefficients.uniform_stress,
             );
             if let Some(p) = self
@@ -1018,7 +1082,7 @@ impl Model {
                 ));
             }
         }
-        times.history = t_hist.elapsed().as_secs_f64();
+        times.add_since(Stage::History, t_hist);
         // A visco-elastic solve gives the stress at the end of the step.
         let report_time = if elastic.is_some() { self.time + dt } else { self.time };
         if elastic.is_some() {
@@ -1033,14 +1097,14 @@ impl Model {
         }
         let mid = self.midpoint_velocity(dt);
         self.advect(dt, mid.as_deref())?;
-        times.advection = t_adv.elapsed().as_secs_f64();
+        times.add_since(Stage::Advection, t_adv);
 
         let t_pop = Instant::now();
         let left = self.swarm.relocate(&self.mesh);
         let mut population = self.swarm.control_population(&self.mesh, self.particles.population);
         population.left_domain = left;
         self.swarm.compute_weights(&self.mesh);
-        times.population = t_pop.elapsed().as_secs_f64();
+        times.add_since(Stage::Population, t_pop);
         if self.swarm.is_empty() {
             return Err(self.run_error(Phase::Population, "every particle has left the box".into()));
         }
@@ -1051,9 +1115,9 @@ impl Model {
             dt,
             stokes,
             population,
-            times: PhaseTimes {
-                total: t_start.elapsed().as_secs_f64(),
-                ..times
+            times: {
+                times.total = t_start.elapsed().as_secs_f64();
+                times
             },
             probes,
             analytic,

@@ -1,0 +1,218 @@
+//! The stress history update after the solve (paper eqs. 13–16 with the
+//! 2003 smoothing): each particle's stored deviatoric stress and pressure at
+//! the end of the step, yield of the stored stress by return mapping, and
+//! the plastic strain.
+
+use rayon::prelude::*;
+
+use crate::mesh::{Location, Mesh};
+use crate::plasticity::{Plasticity, particle_pressure};
+use crate::rheology::{MaterialTable, SmoothingWeights, invariant, rotate_history, strain_rate, yield_scale};
+use crate::stokes::{StokesSolution, UniformStress};
+use crate::swarm::{History, Swarm};
+
+/// After a solve, each particle's stress and pressure at the end of the step
+/// `dt` ([`crate::rheology`], "Smoothing"): with `τ_e = R(h) τ` the history
+/// the solve used and `τ_new = 2 η_eff D̂ + a τ_e` its new stress,
+/// `τ ← R(dt) τ + φ (τ_new − τ_e)`; likewise `p ← p + φ_p (p_new − p)` with
+/// `p_new = −ξ_eff ḋ_e + b p` (the element pressure where incompressible).
+/// Viscous materials take `τ = 2 η D̂`. The spin is stored for the next step.
+///
+/// In a mixed element with a uniform-stress share `θ = uniform[e].share > 0`
+/// ([`crate::particle_pass::gather_coefficients`]) a particle with memory stores the stress the
+/// solve gave it: `τ_new ← τ_new + θ (2 η_H D̂ + χ_e − τ_new)` and
+/// `p_new ← p_new + θ (p_e − p_new)`, then the same smoothing. `uniform` may
+/// be empty (no such element).
+///
+/// # Yield of the stored stress (return mapping)
+///
+/// Yield is decided on the stress the particle *stores* at the end of the
+/// step, `τ_ve` above, not on the solve's trial stress over the interval
+/// `h`: with smoothing and `dt < dt_e` the two differ (the trial is the
+/// stress after `dt_e`), and testing the trial made yield start early by up
+/// to a whole `dt_e`. Where `|τ_ve| > τ_y` the stress is returned radially,
+/// `τ = λ_s τ_ve` with `λ_s = τ_y/|τ_ve|` (the floor's `η_floor/η_eff` below
+/// it), so a yielding particle follows `min(τ_ve(t), τ_y)` at any step.
+///
+/// Plastic strain. The stored update is affine in the strain rate,
+/// `τ_ve = A + 2 G D̂` with `G = φ η_eff` (module docs of
+/// [`crate::rheology`]; `G = η` for a viscous material, where `φ = 1`). A
+/// plastic strain rate `D_p` along the stress takes `2 G D_p` off it, so the
+/// return `τ_ve − λ_s τ_ve` is `2 G |D_p|`:
+///
+/// ```text
+///   |D_p| = (1 − λ_s) |τ_ve| / (2 G),     ε_p += dt |D_p|
+/// ```
+///
+/// For the exponential scheme `G = η (1 − e^{−dt/α})` for any `dt ≤ dt_e`,
+/// and at steady yield (`τ = τ_y` held, no rotation)
+/// `|τ_ve| − τ_y = (1 − e^{−dt/α})(2η|D̂| − τ_y)`, so `|D_p| = |D̂| − τ_y/(2η)`:
+/// the exact Maxwell plastic rate. The first-order scheme gives the same
+/// steady rate (`G = φ η h/(α + h)`, `τ_ve − τ_y = φ (2 η_eff D̂ − (1 − a) τ_y)`).
+/// A viscous material has `|D_p| = (1 − λ_s)|D̂|`. (The previous rule,
+/// `dt (1 − λ)|D̂|` for every material, is that viscous value; with
+/// elasticity it is `2G/|τ|·|D̂|` times too small: 15× in the VEP build-up.)
+/// The plastic fraction is `1 − λ_s`.
+pub fn update_history(
+    mesh: &Mesh,
+    swarm: &mut Swarm,
+    table: &MaterialTable,
+    weights: &SmoothingWeights,
+    plasticity: &Plasticity,
+    solution: &StokesSolution,
+    uniform: &[UniformStress],
+) {
+    let (velocity, element_pressure) = (&solution.velocity[..], &solution.pressure[..]);
+    if !swarm.history.has_plastic() {
+        update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure, uniform);
+        return;
+    }
+    // The yield stress at the start of the step (its pressure and plastic
+    // strain), before the history moves; ∞ for materials that cannot yield.
+    let yield_stress: Vec<f64> = (0..swarm.len())
+        .into_par_iter()
+        .map(|p| {
+            plasticity.laws[swarm.material[p] as usize]
+                .as_ref()
+                .map_or(f64::INFINITY, |law| {
+                    law.yield_stress(
+                        particle_pressure(swarm, element_pressure, p),
+                        swarm.history.plastic_strain[p],
+                    )
+                })
+        })
+        .collect();
+    update_viscoelastic(mesh, swarm, table, weights, velocity, element_pressure, uniform);
+    let floor = plasticity.viscosity_floor;
+    let dt = weights.dt;
+    let (element, xi_s, eta_s, material) = (&swarm.element, &swarm.xi, &swarm.eta, &swarm.material);
+    // The return of particle p's stress `τ_ve = (sxx, sxz)` whose
+    // coefficient on 2D̂ is `g`: its plastic strain and fraction; returns λ_s.
+    let return_map = |p: usize, sxx: f64, sxz: f64, g: f64, eps: &mut f64, frac: &mut f64| -> f64 {
+        let mat = material[p] as usize;
+        let lambda = yield_scale(sxx, sxz, yield_stress[p], table.viscosity[mat], floor);
+        *frac = 1.0 - lambda;
+        if lambda < 1.0 {
+            *eps += dt * (1.0 - lambda) * invariant(sxx, sxz) / (2.0 * g);
+        }
+        lambda
+    };
+    let History {
+        tau_xx,
+        tau_xz,
+        plastic_strain,
+        plastic_fraction,
+        ..
+    } = &mut swarm.history;
+    let plastic = plastic_strain.par_iter_mut().zip(plastic_fraction.par_iter_mut());
+    if !tau_xx.is_empty() {
+        // The stored stress, G = φ η_eff.
+        plastic
+            .zip(tau_xx.par_iter_mut().zip(tau_xz.par_iter_mut()))
+            .enumerate()
+            .for_each(|(p, ((eps, frac), (txx, txz)))| {
+                let mat = material[p] as usize;
+                let lambda = return_map(p, *txx, *txz, weights.shear[mat] * table.viscosity[mat], eps, frac);
+                *txx *= lambda;
+                *txz *= lambda;
+            });
+    } else {
+        // Viscous only: `τ_ve = 2 η D̂` at the final velocity, G = η.
+        plastic.enumerate().for_each(|(p, (eps, frac))| {
+            let eta_eff = table.viscosity[material[p] as usize];
+            let loc = Location {
+                element: element[p] as usize,
+                xi: xi_s[p],
+                eta: eta_s[p],
+            };
+            let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(velocity, loc));
+            return_map(p, 2.0 * eta_eff * dxx, 2.0 * eta_eff * dxz, eta_eff, eps, frac);
+        });
+    }
+}
+
+/// The visco-elastic part of [`update_history`].
+fn update_viscoelastic(
+    mesh: &Mesh,
+    swarm: &mut Swarm,
+    table: &MaterialTable,
+    weights: &SmoothingWeights,
+    velocity: &[f64],
+    element_pressure: &[f64],
+    uniform: &[UniformStress],
+) {
+    let h = table.interval;
+    let dt = weights.dt;
+    let (element, xi_s, eta_s, material) = (&swarm.element, &swarm.xi, &swarm.eta, &swarm.material);
+    let hist = &mut swarm.history;
+    let stress = hist.has_stress();
+    let pressure = hist.has_pressure();
+    let n = element.len();
+    if stress {
+        let History {
+            tau_xx, tau_xz, spin, ..
+        } = hist;
+        (0..n)
+            .into_par_iter()
+            .zip(tau_xx.par_iter_mut().zip(tau_xz.par_iter_mut()))
+            .zip(spin.par_iter_mut())
+            .for_each(|((p, (txx, txz)), w)| {
+                let mat = material[p] as usize;
+                let loc = Location {
+                    element: element[p] as usize,
+                    xi: xi_s[p],
+                    eta: eta_s[p],
+                };
+                let (dxx, dxz, _, wxz) = strain_rate(mesh.velocity_gradient(velocity, loc));
+                let eta_eff = table.viscosity[mat];
+                let a = table.history_factor[mat];
+                if a == 0.0 {
+                    (*txx, *txz) = (2.0 * eta_eff * dxx, 2.0 * eta_eff * dxz);
+                } else {
+                    let (exx, exz) = rotate_history(*txx, *txz, *w, h);
+                    let us = uniform.get(element[p] as usize).copied().unwrap_or_default();
+                    let (mut nxx, mut nxz) = (2.0 * eta_eff * dxx + a * exx, 2.0 * eta_eff * dxz + a * exz);
+                    if us.share > 0.0 {
+                        let t = us.share;
+                        nxx += t * (2.0 * us.viscosity * dxx + us.history[0] - nxx);
+                        nxz += t * (2.0 * us.viscosity * dxz + us.history[1] - nxz);
+                    }
+                    let (rxx, rxz) = rotate_history(*txx, *txz, *w, dt);
+                    let phi = weights.shear[mat];
+                    *txx = rxx + phi * (nxx - exx);
+                    *txz = rxz + phi * (nxz - exz);
+                }
+                *w = wxz;
+            });
+    }
+    if pressure {
+        // Element mean divergences, for the particles' bulk law.
+        let div: Vec<f64> = (0..mesh.n_elements())
+            .into_par_iter()
+            .map(|e| {
+                let (hx, hz) = mesh.element_size(e);
+                let u = crate::stokes::element_values(mesh, velocity, e);
+                crate::stokes::divergence_operator(hx, hz)
+                    .iter()
+                    .zip(&u)
+                    .map(|(b, v)| b * v)
+                    .sum()
+            })
+            .collect();
+        hist.pressure.par_iter_mut().enumerate().for_each(|(p, pp)| {
+            let mat = material[p] as usize;
+            let e = element[p] as usize;
+            let xi_eff = table.bulk_viscosity[mat];
+            let us = uniform.get(e).copied().unwrap_or_default();
+            if xi_eff.is_finite() {
+                let mut p_new = -xi_eff * div[e] + table.pressure_factor[mat] * *pp;
+                if us.share > 0.0 && us.uniform_pressure {
+                    p_new += us.share * (element_pressure[e] - p_new);
+                }
+                *pp += weights.bulk[mat] * (p_new - *pp);
+            } else {
+                *pp = element_pressure[e];
+            }
+        });
+    }
+}

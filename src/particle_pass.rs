@@ -1,0 +1,289 @@
+//! The particle pass: particle-quadrature element integrals (paper eq. 19).
+//!
+//! One pass over the (element-sorted) swarm accumulates, per element, the six
+//! viscosity moments of [`crate::stokes::element_stiffness`], the body-force
+//! vector `Σ_p w_p N_a(ξ_p) ρ_p g` and the element's bulk viscosity.
+//!
+//! The bulk viscosity of an element is the particle quadrature of
+//! `∫ ξ (div u)² dΩ` with the element-mean divergence (P0 pressure), i.e. the
+//! volume-weighted arithmetic mean `ξ_e = Σ w ξ / Σ w`: one incompressible
+//! particle makes its element incompressible. The harmonic mean (uniform
+//! pressure across the element, the soft bound) was tried first and is
+//! wrong for the compression test: an element half filled with the
+//! incompressible sample and half with the weak compressible background then
+//! lets the sample's half lose volume, and the sample's free side lagged the
+//! analytic velocity by 6 % after 50 steps at 64².
+//! Elements run in parallel; each reads only its own contiguous particles.
+
+use rayon::prelude::*;
+
+use crate::mesh::{LOCAL_NODES, Mesh, shape};
+use crate::rheology::{MaterialTable, rotate_history};
+use crate::stokes::{ElementCoefficients, UniformStress, add_viscosity_moments};
+use crate::swarm::Swarm;
+
+/// Fills `coeffs` from the particles.
+///
+/// Sign convention of the force (eq. 1, 28): with gravity `g = (g_x, g_z)`
+/// (for the Earth `g_z < 0`) the body force is `f = ρ g`, and eq. 18's right
+/// side is `∫ N f dΩ`, so a dense particle pushes its element's nodes along
+/// `g`, i.e. down.
+///
+/// Stress history (eq. 16): the new stress is `τ = 2 η_eff D̂(u) + χ` with
+/// the known `χ = a τ̃_h` ([`crate::rheology`]). In the weak form
+/// `∫ τ : D(v) = ∫ (2 η_eff D̂(u) + χ) : D(v)`, and for a 2-D deviator
+/// `χ : D(v) = χ_xx (∂v_x/∂x − ∂v_z/∂z) + χ_xz (∂v_x/∂z + ∂v_z/∂x)`, so `χ`
+/// enters the right side as `−Σ_p w_p (χ_xx X_a + χ_xz Z_a)` on `v_x` and
+/// `−Σ_p w_p (χ_xz X_a − χ_xx Z_a)` on `v_z` of node `a`, with
+/// `X_a = ∂N_a/∂x`, `Z_a = ∂N_a/∂z`.
+///
+/// Pressure history (eq. 15): each particle obeys `p = −ξ_eff D_kk + q`,
+/// `q = b p_h`; the element mean is `p_e = −ξ̄ ḋ_e + q̄`, i.e. compliance
+/// `c_e = Σw/Σwξ_eff` and source `s_e = Σwq/Σwξ_eff`.
+///
+/// # Mixed elements with memory: the uniform-stress share
+///
+/// The sums above are the arithmetic (Voigt) rule: every particle of an
+/// element feels the element's strain rate. In an element that holds both
+/// particles with memory (a stress or pressure history, `a ≠ 0` or
+/// `b ≠ 0`) and particles without, the memory particles' share of the
+/// element's stored stress is their weight fraction `f = Σ_mem w / Σ w`.
+/// The weights are re-derived every step (`|Ω_e|/n` corrected for linear
+/// exactness, [`crate::swarm::element_weights`]), so `f` jumps by `O(f/n)`
+/// whenever any particle enters or leaves the element although the material
+/// has not moved, and the history force jumps by `Δf σ h`. The solve answers
+/// within one step with a velocity `∝ Δf σ /(η_eff Δt)`: for a Maxwell
+/// material loaded elastically, `σ ≈ μ ε` and `η_eff ≈ μ dt_e`, a spike of
+/// `Δf ε h/dt_e` — nothing when `dt_e` is long, everything when it is the
+/// step. Measured on the §4 compression (μ = 1e5 MPa, dt_e = dt = 1e-3 s):
+/// Vx at the sample's free side jumped to −5 × its value for single steps
+/// at 32² (595 %), 216 % at 64², while a tracer inside the sample stayed
+/// within 0.3 %.
+///
+/// Uniform stress (the Reuss bound) removes the sensitivity where it bites,
+/// when the memory particles are the incrementally soft phase
+/// (`η_eff,mem < η_other`: short `dt_e`). All particles then carry one
+/// stress, `τ = 2 η_i D̂_i + χ_i` for each with `Σ w D̂_i/Σ w = D̂_e`, so
+///
+/// ```text
+///   τ = 2 η_H D̂_e + χ_e,   η_H = Σw / Σ(w/η),   χ_e = Σ ω χ,   ω_i = (w_i/η_i) / Σ(w/η)
+/// ```
+///
+/// and the memory particles' compliance share `Σ_mem ω ≈ 1 − (η_mem/η_other)(1 − f)/f`
+/// saturates at 1: the element carries the memory stress whatever the
+/// weights. (It is also the laminate answer for the stress components that
+/// are continuous across an interface: at the sample's free side `σ_xx` and
+/// `σ_xz`, the ones that load it.) The pressure history takes the *same*
+/// weights, `q_e = Σ ω q`, so that the element's history stress
+/// `χ_e − q_e I` is the ω-mean of the particles' `χ − q I`: a free side whose
+/// particles have `σ_xx = χ_xx − q = 0` keeps it exactly. (The harmonic
+/// weights of the bulk law, `w/ξ`, differ from `w/η`; with them the error
+/// was 6.2 %.) The bulk law is the uniform-pressure one, compliance
+/// `c = Σ(w/ξ)/Σw`, `p_e = −ξ_H ḋ_e + q_e` (with the arithmetic `ξ̄` it was
+/// 4.9 %). The particles with memory then store the element's stress
+/// ([`crate::history::update_history`]), which is what the solve used.
+///
+/// When the memory particles are the stiffer phase (long `dt_e`) they set
+/// the element's strain rate themselves, and the memoryless particles, which
+/// store nothing, take the mixing error: the arithmetic rule is right there,
+/// and the uniform one forces the memory particles to the soft phase's
+/// stress (measured 5.3 % against 1.5 % at the default dt_e). Between the
+/// two, the element law is the blend `θ · uniform + (1 − θ) · arithmetic`
+/// (a linear law, so the blend is one: viscosity moments, history force and
+/// `ξ`, `q` mix with `θ`) with `θ = 1` for `r = η̄_mem/η̄_other ≤ 1`, falling
+/// linearly in `log₁₀ r` to 0 at `r = 10` ([`uniform_stress_share`]).
+/// Measured Vx at I, μ = 1e5 MPa, 64²: 11.8 % (arithmetic) against 2.6 %
+/// at dt_e = 2e-2 s (r = 2), 4.8 % against 2.4 % at 5e-2 s (r = 5). A
+/// share reaching out to `r = 100` also moved the plate flexure, whose
+/// elastic plate is the stiff phase (μ dt_e = 18.75 against the mantle's
+/// η = 1): its w(α) error went from 0.11 % to 0.68 %.
+///
+/// Scenes with yield keep the arithmetic rule: their Newton tangent is
+/// derived per particle.
+///
+/// `yield_scale` holds each particle's `λ = η'/η_eff` (empty: no particle
+/// yields); it scales the particle's viscosity and its history force
+/// ([`crate::rheology::yield_scale`]).
+pub fn gather_coefficients(
+    mesh: &Mesh,
+    swarm: &Swarm,
+    table: &MaterialTable,
+    gravity: [f64; 2],
+    yield_scale: &[f64],
+    coeffs: &mut ElementCoefficients,
+) {
+    let n_el = mesh.n_elements();
+    coeffs.viscosity_moments.resize(n_el, [0.0; 6]);
+    coeffs.force.resize(n_el, [0.0; 8]);
+    coeffs.bulk_compliance.resize(n_el, 0.0);
+    coeffs.bulk_source.resize(n_el, 0.0);
+    coeffs.density.resize(n_el, 0.0);
+    coeffs.uniform_stress.resize(n_el, UniformStress::default());
+    let hist = &swarm.history;
+    let stress = hist.has_stress();
+    let pressure = hist.has_pressure();
+    let h = table.interval;
+    let uniform_rule = (stress || pressure) && !hist.has_plastic();
+    let ElementCoefficients {
+        viscosity_moments,
+        force,
+        bulk_compliance,
+        bulk_source,
+        density,
+        uniform_stress,
+        ..
+    } = coeffs;
+    viscosity_moments
+        .par_iter_mut()
+        .zip(force.par_iter_mut())
+        .zip(bulk_compliance.par_iter_mut().zip(bulk_source.par_iter_mut()))
+        .zip(density.par_iter_mut().zip(uniform_stress.par_iter_mut()))
+        .enumerate()
+        .for_each(|(e, (((m, f), (c, s)), (rho, us)))| {
+            let (hx, hz) = mesh.element_size(e);
+            let particles = swarm.cell_start[e]..swarm.cell_start[e + 1];
+            // The uniform-stress sums are needed only where particles with
+            // and without memory share the element (most elements hold one
+            // material): a scan of the materials decides it.
+            let memory = |p: usize| {
+                let mat = swarm.material[p] as usize;
+                (stress && table.history_factor[mat] != 0.0) || (pressure && table.pressure_factor[mat] != 0.0)
+            };
+            let mixed = uniform_rule && {
+                let first = particles.clone().next().map(memory);
+                particles.clone().any(|p| Some(memory(p)) != first)
+            };
+            // Arithmetic sums: viscosity moments, body plus history force
+            // (`fh`: the history force alone, mixed elements), Σwξ, Σwq.
+            let mut mm = [0.0; 6];
+            let mut ff = [0.0; 8];
+            let mut fh = [0.0; 8];
+            let (mut wsum, mut xisum, mut qsum, mut rsum) = (0.0, 0.0, 0.0, 0.0);
+            // Uniform-stress sums: geometric moments Σw{1, ξ, η, …}, Σ w/η,
+            // Σ w χ/η, Σ w q/η, Σ w/ξ; viscosity sums with and without memory.
+            let mut gm = [0.0; 6];
+            let (mut w_eta, mut chi_eta, mut q_eta, mut w_xi) = (0.0, [0.0; 2], 0.0, 0.0);
+            let (mut mem_w, mut mem_we, mut oth_w, mut oth_we) = (0.0, 0.0, 0.0, 0.0);
+            for p in particles {
+                let mat = swarm.material[p] as usize;
+                let w = swarm.weight[p];
+                let (xi, eta) = (swarm.xi[p], swarm.eta[p]);
+                let lambda = if yield_scale.is_empty() { 1.0 } else { yield_scale[p] };
+                let visc = lambda * table.viscosity[mat];
+                // (w λ) η_eff, the arithmetic rule's rounding as before.
+                add_viscosity_moments(&mut mm, w * lambda * table.viscosity[mat], xi, eta);
+                let wr = w * table.density[mat];
+                rsum += wr;
+                if wr != 0.0 {
+                    let n = shape(xi, eta);
+                    for a in 0..4 {
+                        ff[2 * a] += wr * n[a] * gravity[0];
+                        ff[2 * a + 1] += wr * n[a] * gravity[1];
+                    }
+                }
+                let a_hist = if stress {
+                    lambda * table.history_factor[mat]
+                } else {
+                    0.0
+                };
+                let b_hist = if pressure { table.pressure_factor[mat] } else { 0.0 };
+                if a_hist != 0.0 {
+                    let (rxx, rxz) = rotate_history(hist.tau_xx[p], hist.tau_xz[p], hist.spin[p], h);
+                    let (cxx, cxz) = (w * a_hist * rxx, w * a_hist * rxz);
+                    for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+                        let dx = xa * (1.0 + ea * eta) / (2.0 * hx);
+                        let dz = ea * (1.0 + xa * xi) / (2.0 * hz);
+                        ff[2 * a] -= cxx * dx + cxz * dz;
+                        ff[2 * a + 1] -= cxz * dx - cxx * dz;
+                        if mixed {
+                            fh[2 * a] -= cxx * dx + cxz * dz;
+                            fh[2 * a + 1] -= cxz * dx - cxx * dz;
+                        }
+                    }
+                    if mixed {
+                        chi_eta[0] += cxx / visc;
+                        chi_eta[1] += cxz / visc;
+                    }
+                }
+                let xi_eff = table.bulk_viscosity[mat];
+                wsum += w;
+                xisum += w * xi_eff;
+                if pressure {
+                    let q = w * b_hist * hist.pressure[p];
+                    qsum += q;
+                    if mixed {
+                        q_eta += q / visc;
+                    }
+                }
+                if mixed {
+                    add_viscosity_moments(&mut gm, w, xi, eta);
+                    w_eta += w / visc;
+                    w_xi += w / xi_eff;
+                    if a_hist != 0.0 || b_hist != 0.0 {
+                        mem_w += w;
+                        mem_we += w * visc;
+                    } else {
+                        oth_w += w;
+                        oth_we += w * visc;
+                    }
+                }
+            }
+            *rho = if wsum > 0.0 { rsum / wsum } else { 0.0 };
+            let theta = if mixed && mem_w > 0.0 && oth_w > 0.0 && w_eta.is_finite() && w_eta > 0.0 {
+                uniform_stress_share((mem_we / mem_w) / (oth_we / oth_w))
+            } else {
+                0.0
+            };
+            // Compliance 1/ξ_e; 0 (incompressible) when any particle is.
+            let compressible = wsum > 0.0 && xisum.is_finite() && xisum > 0.0;
+            if theta == 0.0 {
+                *us = UniformStress::default();
+                *m = mm;
+                *f = ff;
+                (*c, *s) = if compressible {
+                    (wsum / xisum, qsum / xisum)
+                } else {
+                    (0.0, 0.0)
+                };
+                return;
+            }
+            let eta_h = wsum / w_eta;
+            let chi = [chi_eta[0] / w_eta, chi_eta[1] / w_eta];
+            let q_e = q_eta / w_eta;
+            *m = std::array::from_fn(|k| theta * eta_h * gm[k] + (1.0 - theta) * mm[k]);
+            // The uniform χ_e's force −Σ_p w_p Bᵀ(x_p) χ_e, with
+            // Σ_p w_p ∂N_a/∂x = ξ_a (Σw + η_a Σwη)/(2h_x), Σ_p w_p ∂N_a/∂z = η_a (Σw + ξ_a Σwξ)/(2h_z).
+            let (sw, sxi, seta) = (gm[0], gm[1], gm[2]);
+            for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+                let dx = xa * (sw + ea * seta) / (2.0 * hx);
+                let dz = ea * (sw + xa * sxi) / (2.0 * hz);
+                ff[2 * a] -= theta * (fh[2 * a] + chi[0] * dx + chi[1] * dz);
+                ff[2 * a + 1] -= theta * (fh[2 * a + 1] + chi[1] * dx - chi[0] * dz);
+            }
+            *f = ff;
+            // Bulk: p_e = −ξ_b ḋ_e + q_b with ξ_b, q_b the θ-blend of the
+            // uniform (ξ_H = Σw/Σ(w/ξ), q_e) and arithmetic (ξ̄, q̄) laws.
+            (*c, *s) = if compressible {
+                let xi_b = theta * wsum / w_xi + (1.0 - theta) * xisum / wsum;
+                let q_b = theta * q_e + (1.0 - theta) * qsum / wsum;
+                (1.0 / xi_b, q_b / xi_b)
+            } else {
+                (0.0, 0.0)
+            };
+            *us = UniformStress {
+                viscosity: eta_h,
+                history: chi,
+                share: theta,
+                uniform_pressure: compressible,
+            };
+        });
+}
+
+/// The uniform-stress share `θ` of a mixed element's law for the ratio
+/// `r = η̄_mem/η̄_other` of the mean effective viscosities of its particles
+/// with and without memory ([`gather_coefficients`]): 1 for `r ≤ 1`, then
+/// linear in `log₁₀ r` down to 0 at `r = 10`.
+#[inline]
+pub fn uniform_stress_share(r: f64) -> f64 {
+    if r <= 1.0 { 1.0 } else { (1.0 - r.log10()).max(0.0) }
+}
