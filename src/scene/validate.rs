@@ -1,0 +1,1021 @@
+//! The cross-field rules of a scene, one function per section, in the
+//! order the [`ModelSpec`] is built: mesh and particles (with the memory
+//! estimate), materials, the elastic time control, boundary, regions (with
+//! the trial swarm), time, solver, the nonlinear loop, the analytic
+//! solution and probes. The rules of one field alone are in its type
+//! ([`super::checked`]); the rules here relate fields to each other, and check
+//! the values inside internally tagged tables, which serde reads without
+//! positions.
+//!
+//! The elastic terms follow Moresi, Dufour & Mühlhaus (2001): a material
+//! with a shear modulus μ (or a bulk modulus K) carries a stress history
+//! observed over the elastic interval Δt_e, which is checked against the
+//! shortest Maxwell relaxation time η/μ.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use crate::analytic::{Analytic, Compression};
+use crate::boundary::{Boundary, Side, SideCondition};
+use crate::error::{Error, Result};
+use crate::geometry::{Region, Shape, material_at};
+use crate::material::{Material, Softening, YieldLaw};
+use crate::mesh::Mesh;
+use crate::nonlinear::NonlinearMethod;
+use crate::probe::{Probe, Quantity, Site};
+use crate::rheology::{ElasticSettings, HistoryScheme};
+use crate::stepper::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
+use crate::stokes::StokesSettings;
+use crate::swarm::{Population, Swarm};
+
+use super::checked::{Iterations, MethodName, Positive};
+use super::file::{
+    AnalyticFile, BoundaryFile, ElasticityFile, GeometryFile, MaterialFile, ParticlesFile, ProbeFile, SceneFile,
+    SideFile, SolverFile, TimeFile, YieldFile,
+};
+use super::locate::{locate, scene_error};
+use super::{available_memory, estimated_memory};
+
+/// The materials by name, with their index in [`ModelSpec::materials`].
+type Index = BTreeMap<String, u16>;
+
+/// Checks a deserialised scene and builds its [`ModelSpec`]; errors are
+/// located in `text`, warnings collected.
+pub(super) struct Validator<'a> {
+    pub path: &'a Path,
+    pub text: &'a str,
+    pub overridden: &'a [String],
+    pub warnings: Vec<String>,
+}
+
+/// What the probe rules check a probe against.
+struct ProbeContext<'a> {
+    box_x: [f64; 2],
+    box_z: [f64; 2],
+    nx: usize,
+    nz: usize,
+    per_cell: usize,
+    swarm: &'a Swarm,
+    boundary: &'a Boundary,
+    analytic: Option<&'a Analytic>,
+    analytic_file: Option<&'a AnalyticFile>,
+    regions: &'a [Region],
+    materials: &'a [Material],
+}
+
+impl Validator<'_> {
+    /// The model of the scene: each section's rules in turn.
+    pub(super) fn build(&mut self, f: &SceneFile) -> Result<ModelSpec> {
+        let (nx, nz) = (f.mesh.nx.get(), f.mesh.nz.get());
+        let (box_x, box_z) = (f.mesh.x.get(), f.mesh.z.get());
+        let population = self.particles(&f.particles)?;
+        self.memory(nx, nz, population.max)?;
+        let (materials, index) = self.materials(&f.materials)?;
+        let elastic = self.elasticity(f.elasticity.as_ref(), &materials)?;
+        let boundary = self.boundary(&f.boundary, box_x, nx)?;
+        let mesh = Mesh::uniform(nx, nz, box_x, box_z, boundary.periodic_x());
+        let regions = self.regions(&f.geometry, &index, &materials)?;
+        let swarm = self.trial_swarm(&mesh, &regions, &f.particles)?;
+        let time = self.time(&f.time, elastic.as_ref(), f.elasticity.as_ref());
+        let gravity = f.physics.gravity.get();
+        let stokes = stokes(&f.solver);
+        let nonlinear = self.nonlinear(&f.solver, &materials)?;
+        let analytic = match &f.analytic {
+            None => None,
+            Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &regions, &index, gravity)?),
+        };
+        if let Some(a) = &analytic {
+            self.analytic_without_yield(a, &materials);
+        }
+        let probes = self.probes(
+            &f.probes,
+            &ProbeContext {
+                box_x,
+                box_z,
+                nx,
+                nz,
+                per_cell: population.target,
+                swarm: &swarm,
+                boundary: &boundary,
+                analytic: analytic.as_ref(),
+                analytic_file: f.analytic.as_ref(),
+                regions: &regions,
+                materials: &materials,
+            },
+        )?;
+        Ok(ModelSpec {
+            mesh,
+            materials,
+            regions,
+            boundary,
+            gravity,
+            particles: ParticleSettings {
+                population,
+                jitter: f.particles.jitter.get(),
+                seed: f.particles.seed,
+            },
+            time,
+            stokes,
+            probes,
+            elastic,
+            nonlinear,
+        })
+    }
+
+    fn err(&self, field: &str, message: impl Into<String>) -> Error {
+        scene_error(
+            self.path,
+            self.overridden,
+            locate(self.text, field),
+            Some(field.to_string()),
+            message.into(),
+        )
+    }
+
+    /// `v` at `field` is positive and finite (a value inside a tagged table).
+    fn positive(&self, field: &str, v: f64, what: &str) -> Result<f64> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("{what} must be positive and finite, got {v}")))
+        }
+    }
+
+    /// `v` at `field` is finite (a value inside a tagged table).
+    fn finite(&self, field: &str, v: f64) -> Result<f64> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be finite, got {v}")))
+        }
+    }
+
+    /// `r` at `field` is an increasing pair of finite numbers (inside a tagged table).
+    fn range(&self, field: &str, r: [f64; 2]) -> Result<[f64; 2]> {
+        self.finite(field, r[0])?;
+        self.finite(field, r[1])?;
+        if r[1] > r[0] {
+            Ok(r)
+        } else {
+            Err(self.err(
+                field,
+                format!("must be an increasing pair [min, max], got [{}, {}]", r[0], r[1]),
+            ))
+        }
+    }
+
+    /// Particles: the population bounds bracket `per_cell` (defaults 1/2 and 5/2 of it).
+    fn particles(&self, p: &ParticlesFile) -> Result<Population> {
+        let target = p.per_cell.get();
+        let min = p.min_per_cell.unwrap_or(((target as i64) / 2).max(1));
+        let max = p
+            .max_per_cell
+            .unwrap_or(((target as i64 * 5 + 1) / 2).max(target as i64 + 1));
+        if min < 1 || min > target as i64 {
+            return Err(self.err(
+                "particles.min_per_cell",
+                format!("must be between 1 and per_cell = {target}, got {min}"),
+            ));
+        }
+        if max < target as i64 {
+            return Err(self.err(
+                "particles.max_per_cell",
+                format!("must be at least per_cell = {target}, got {max}"),
+            ));
+        }
+        Ok(Population {
+            target,
+            min: min as usize,
+            max: max as usize,
+        })
+    }
+
+    /// Memory: the run's [`estimated_memory`] fits in what the machine has free.
+    fn memory(&self, nx: usize, nz: usize, max_per_cell: usize) -> Result<()> {
+        let need = estimated_memory(nx as u64, nz as u64, max_per_cell as u64);
+        let have = available_memory();
+        if need > have {
+            return Err(self.err(
+                "mesh.nx",
+                format!(
+                    "{nx} × {nz} elements with up to {max_per_cell} particles per cell need about {:.1} GiB, more than the {:.1} GiB this machine has free",
+                    need as f64 / (1u64 << 30) as f64,
+                    have as f64 / (1u64 << 30) as f64
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Materials: at least one, fewer than 2¹⁶, each with its yield law.
+    fn materials(&self, files: &BTreeMap<String, MaterialFile>) -> Result<(Vec<Material>, Index)> {
+        if files.is_empty() {
+            return Err(self.err("materials", "the scene defines no material"));
+        }
+        if files.len() >= u16::MAX as usize {
+            return Err(self.err("materials", "too many materials"));
+        }
+        let mut materials = Vec::new();
+        let mut index = BTreeMap::new();
+        for (name, m) in files {
+            index.insert(name.clone(), materials.len() as u16);
+            let yield_law = match &m.yield_law {
+                None => None,
+                Some(y) => Some(self.yield_law(&format!("materials.{name}.yield"), y)?),
+            };
+            materials.push(Material {
+                name: name.clone(),
+                density: m.density.get(),
+                viscosity: m.viscosity.get(),
+                bulk_viscosity: m.bulk_viscosity.map(Positive::get),
+                shear_modulus: m.shear_modulus.map(Positive::get),
+                bulk_modulus: m.bulk_modulus.map(Positive::get),
+                yield_law,
+            });
+        }
+        Ok((materials, index))
+    }
+
+    /// Yield: softening, when given, runs over 0 ≤ start < end with a factor in (0, 1].
+    fn yield_law(&self, field: &str, y: &YieldFile) -> Result<YieldLaw> {
+        let softening = match &y.softening {
+            None => None,
+            Some(sf) => {
+                let f = format!("{field}.softening");
+                if !(sf.start >= 0.0 && sf.end > sf.start && sf.end.is_finite()) {
+                    return Err(self.err(&f, "softening needs 0 ≤ start < end (plastic strains)"));
+                }
+                if !(sf.factor > 0.0 && sf.factor <= 1.0) {
+                    return Err(self.err(&f, format!("the softening factor must be in (0, 1], got {}", sf.factor)));
+                }
+                Some(Softening {
+                    start: sf.start,
+                    end: sf.end,
+                    factor: sf.factor,
+                })
+            }
+        };
+        Ok(YieldLaw {
+            cohesion: y.cohesion.get(),
+            friction_angle: y.friction_angle.radians(),
+            softening,
+        })
+    }
+
+    /// Elasticity: present exactly when some material has a shear or bulk
+    /// modulus; Δt_e given, or `dt_e_fraction` × the shortest relaxation time,
+    /// warned when it under-resolves that time.
+    fn elasticity(&mut self, e: Option<&ElasticityFile>, materials: &[Material]) -> Result<Option<ElasticSettings>> {
+        let shortest = materials
+            .iter()
+            .flat_map(|m| [m.relaxation_time(), m.bulk_relaxation_time()])
+            .flatten()
+            .fold(f64::INFINITY, f64::min);
+        let any = materials
+            .iter()
+            .any(|m| m.shear_modulus.is_some() || m.bulk_modulus.is_some());
+        if !any {
+            if e.is_some() {
+                return Err(self.err(
+                    "elasticity",
+                    "the scene sets [elasticity] but no material has a shear or bulk modulus; a viscous scene carries no elastic terms",
+                ));
+            }
+            return Ok(None);
+        }
+        let dt_e = match e.and_then(|e| e.dt_e) {
+            Some(v) => v.get(),
+            None => {
+                let frac = e.and_then(|e| e.dt_e_fraction).unwrap_or(0.1);
+                let frac = self.positive("elasticity.dt_e_fraction", frac, "dt_e_fraction")?;
+                if !shortest.is_finite() {
+                    return Err(self.err(
+                        "elasticity.dt_e",
+                        "no material has a finite relaxation time (elastic bulk without bulk viscosity): give dt_e",
+                    ));
+                }
+                frac * shortest
+            }
+        };
+        let scheme = e
+            .and_then(|e| e.scheme)
+            .map_or(HistoryScheme::Exponential, HistoryScheme::from);
+        let smoothing = e.and_then(|e| e.smoothing).unwrap_or(true);
+        if shortest.is_finite() && dt_e > 0.2 * shortest {
+            self.warnings.push(format!(
+                "dt_e = {dt_e:e} exceeds 0.2 × the shortest relaxation time ({shortest:e}): the elastic history is under-resolved"
+            ));
+        }
+        Ok(Some(ElasticSettings {
+            dt_e,
+            scheme,
+            smoothing,
+        }))
+    }
+
+    /// Boundary: each side's condition, periodic x on both sides or neither
+    /// (and with 2 elements or more), and a determined velocity.
+    fn boundary(&self, b: &BoundaryFile, x_range: [f64; 2], nx: usize) -> Result<Boundary> {
+        let sides = [
+            (Side::Left, &b.left),
+            (Side::Right, &b.right),
+            (Side::Bottom, &b.bottom),
+            (Side::Top, &b.top),
+        ];
+        let mut conds = [SideCondition::FreeSlip; 4];
+        for (k, (side, s)) in sides.iter().enumerate() {
+            let field = format!("boundary.{}", side.name());
+            conds[k] = self.side(&field, *side, s, x_range)?;
+        }
+        let boundary = Boundary {
+            left: conds[0],
+            right: conds[1],
+            bottom: conds[2],
+            top: conds[3],
+        };
+        let per_l = boundary.left == SideCondition::Periodic;
+        let per_r = boundary.right == SideCondition::Periodic;
+        if per_l != per_r {
+            return Err(self.err(
+                if per_l { "boundary.right" } else { "boundary.left" },
+                "periodic x needs both left and right to be \"periodic\"",
+            ));
+        }
+        if boundary.bottom == SideCondition::Periodic || boundary.top == SideCondition::Periodic {
+            return Err(self.err("boundary", "only x can be periodic (left and right)"));
+        }
+        if per_l && nx < 2 {
+            return Err(self.err("mesh.nx", "a periodic mesh needs at least 2 elements in x"));
+        }
+        if let Some(why) = boundary.undetermined_motion() {
+            return Err(self.err("boundary", format!("the velocity is undetermined: {why}")));
+        }
+        Ok(boundary)
+    }
+
+    /// Regions: at least one `[[geometry]]` entry, each a valid shape of a defined material.
+    fn regions(&self, geometry: &[GeometryFile], index: &Index, materials: &[Material]) -> Result<Vec<Region>> {
+        if geometry.is_empty() {
+            return Err(self.err(
+                "geometry",
+                "the scene assigns no material: add at least one [[geometry]] entry",
+            ));
+        }
+        geometry
+            .iter()
+            .enumerate()
+            .map(|(k, g)| self.region(&format!("geometry.{k}"), g, index, materials))
+            .collect()
+    }
+
+    /// The trial swarm: the starting particles, every one of which gets a
+    /// material, and every geometry entry owns some.
+    fn trial_swarm(&self, mesh: &Mesh, regions: &[Region], p: &ParticlesFile) -> Result<Swarm> {
+        let swarm = Swarm::regular(mesh, p.per_cell.get(), p.jitter.get(), p.seed);
+        let mut owned = vec![0usize; regions.len()];
+        for q in 0..swarm.len() {
+            match regions.iter().rposition(|r| r.shape.contains(swarm.x[q], swarm.z[q])) {
+                Some(k) => owned[k] += 1,
+                None => {
+                    return Err(self.err(
+                        "geometry",
+                        format!(
+                            "no geometry entry covers the point ({:.4e}, {:.4e}); start with shape = \"everywhere\" or a layer covering the box",
+                            swarm.x[q], swarm.z[q]
+                        ),
+                    ));
+                }
+            }
+        }
+        if let Some(k) = owned.iter().position(|&c| c == 0) {
+            return Err(self.err(
+                &format!("geometry.{k}"),
+                "this entry assigns its material to no particle (it lies outside the box, is too small for the resolution, or later entries cover it)",
+            ));
+        }
+        Ok(swarm)
+    }
+
+    /// Time: warns of a Courant number above 1 and of a Δt_e longer than the run.
+    fn time(&mut self, t: &TimeFile, elastic: Option<&ElasticSettings>, e: Option<&ElasticityFile>) -> TimeControl {
+        let courant = t.courant.get();
+        if courant > 1.0 {
+            self.warnings.push(format!(
+                "time.courant = {courant} exceeds 1: particles may cross more than one element per step"
+            ));
+        }
+        let end = t.end.map(Positive::get);
+        if let (Some(elastic), Some(end)) = (elastic, end)
+            && elastic.dt_e > end
+        {
+            let source = if e.and_then(|e| e.dt_e).is_some() {
+                "dt_e".to_string()
+            } else {
+                let frac = e.and_then(|e| e.dt_e_fraction).unwrap_or(0.1);
+                format!("the default dt_e ({frac} × the shortest relaxation time)")
+            };
+            self.warnings.push(format!(
+                "{source} = {:e} is longer than the whole run (time.end = {end:e}): the whole run is less than one elastic \
+                 interval (the solve's effective viscosity is that of a step longer than the run); set elasticity.dt_e \
+                 to a fraction of time.end",
+                elastic.dt_e
+            ));
+        }
+        TimeControl {
+            courant,
+            dt_max: t.dt_max.map(Positive::get),
+            end,
+            stabilization: t.stabilization.map_or(0.0, |s| s.get()),
+        }
+    }
+
+    /// The nonlinear (yield) loop: its method (Anderson's depth in 1..=50),
+    /// warned when set on a scene where nothing yields.
+    fn nonlinear(&mut self, s: &SolverFile, materials: &[Material]) -> Result<NonlinearSettings> {
+        let defaults = NonlinearSettings::default();
+        let min_visc = materials.iter().map(|m| m.viscosity).fold(f64::INFINITY, f64::min);
+        let tol = s.nonlinear_tolerance.map_or(defaults.velocity_tolerance, Positive::get);
+        let method = match (s.nonlinear_method, s.anderson_depth) {
+            (None | Some(MethodName::Picard), None) => NonlinearMethod::Picard,
+            (Some(MethodName::Picard), Some(_)) => {
+                self.warnings
+                    .push("solver.anderson_depth is ignored: nonlinear_method is \"picard\"".into());
+                NonlinearMethod::Picard
+            }
+            (Some(MethodName::Newton), _) => NonlinearMethod::Newton,
+            (Some(MethodName::Anderson), d) | (None, d @ Some(_)) => NonlinearMethod::Anderson {
+                depth: match d {
+                    None => 5,
+                    Some(d) if (1..=50).contains(&d) => d as usize,
+                    Some(d) => {
+                        return Err(self.err("solver.anderson_depth", format!("must be between 1 and 50, got {d}")));
+                    }
+                },
+            },
+        };
+        if !materials.iter().any(|m| m.yield_law.is_some())
+            && (s.nonlinear_tolerance.is_some() || s.max_nonlinear_iterations.is_some())
+        {
+            self.warnings
+                .push("solver.nonlinear_* is set but no material can yield: the scene runs no nonlinear loop".into());
+        }
+        Ok(NonlinearSettings {
+            velocity_tolerance: tol,
+            residual_tolerance: tol,
+            max_iterations: s
+                .max_nonlinear_iterations
+                .map_or(defaults.max_iterations, Iterations::get),
+            strict: s.strict_convergence,
+            viscosity_floor: s.viscosity_floor.map_or(1e-3 * min_visc, Positive::get),
+            method,
+        })
+    }
+
+    /// Warns when the analytic solution (which has no yield) is compared
+    /// with a scene where some material can yield.
+    fn analytic_without_yield(&mut self, a: &Analytic, materials: &[Material]) {
+        // With a yield law the column is the response without failure (a
+        // probe could read a 37 % "error" that is the yield itself).
+        let yielding: Vec<String> = materials
+            .iter()
+            .filter(|m| m.yield_law.is_some())
+            .map(|m| format!("`{}`", m.name))
+            .collect();
+        if !yielding.is_empty() {
+            self.warnings.push(format!(
+                "the {} solution has no yield but {} can yield: the `_analytic` values are the response without failure, exact only until a particle yields (the run's closing errors are split there)",
+                a.name(),
+                yielding.join(", ")
+            ));
+        }
+    }
+
+    /// Probes: unique names, each probe with its site and analytic value.
+    fn probes(&self, files: &[ProbeFile], cx: &ProbeContext) -> Result<Vec<Probe>> {
+        let mut probes = Vec::new();
+        let mut names = BTreeSet::new();
+        let mut n_tracers = 0;
+        for (k, pf) in files.iter().enumerate() {
+            let base = format!("probes.{k}");
+            if !names.insert(pf.name.as_str()) {
+                return Err(self.err(
+                    &format!("{base}.name"),
+                    format!("probe name `{}` is used twice", pf.name.as_str()),
+                ));
+            }
+            let quantity = pf.quantity.quantity;
+            let site = self.probe_site(&base, pf, cx, &mut n_tracers)?;
+            if quantity == Quantity::Vrms && site != Site::Domain {
+                return Err(self.err(
+                    &format!("{base}.quantity"),
+                    "vrms is a whole-box quantity: use it without point, tracer or region",
+                ));
+            }
+            let analytic = match pf.analytic {
+                true => Some(self.probe_analytic(&base, pf, &site, cx)?),
+                false => None,
+            };
+            probes.push(Probe {
+                name: pf.name.as_str().to_string(),
+                quantity,
+                site,
+                analytic,
+            });
+        }
+        Ok(probes)
+    }
+
+    /// A probe's site: one of point, tracer, region, domain or a stretch of
+    /// the free surface (for the topography quantities only), inside the box.
+    fn probe_site(&self, base: &str, pf: &ProbeFile, cx: &ProbeContext, n_tracers: &mut usize) -> Result<Site> {
+        let quantity = pf.quantity.quantity;
+        let (mx, mz) = (cx.box_x, cx.box_z);
+        let n_sites = pf.point.is_some() as u8
+            + pf.tracer.is_some() as u8
+            + pf.region.is_some() as u8
+            + pf.domain as u8
+            + pf.surface_x.is_some() as u8
+            + pf.surface_range.is_some() as u8;
+        if n_sites > 1 {
+            return Err(self.err(
+                base,
+                "give one of point, tracer, region, domain, surface_x or surface_range",
+            ));
+        }
+        let on_surface = matches!(
+            quantity,
+            Quantity::Topography | Quantity::TopographyMax | Quantity::TopographyArgmax
+        );
+        if on_surface && cx.boundary.top != SideCondition::FreeSurface {
+            return Err(self.err(
+                &format!("{base}.quantity"),
+                "topography needs a free-surface top (boundary.top = \"free_surface\")",
+            ));
+        }
+        let wants = if quantity == Quantity::Topography {
+            (
+                pf.surface_x.is_some(),
+                "topography is read at a point of the surface: give surface_x = x",
+            )
+        } else {
+            (
+                pf.surface_range.is_some(),
+                "topography_max and topography_argmax are read over a stretch of the surface: give surface_range = [x0, x1]",
+            )
+        };
+        if on_surface != (pf.surface_x.is_some() || pf.surface_range.is_some()) || (on_surface && !wants.0) {
+            return Err(self.err(
+                base,
+                if on_surface {
+                    wants.1
+                } else {
+                    "surface_x and surface_range are for the topography quantities"
+                },
+            ));
+        }
+        let inside = |q: [f64; 2]| q[0] >= mx[0] && q[0] <= mx[1] && q[1] >= mz[0] && q[1] <= mz[1];
+        Ok(if let Some(x) = pf.surface_x {
+            if !(x.is_finite() && x >= mx[0] && x <= mx[1]) {
+                return Err(self.err(&format!("{base}.surface_x"), "the point lies outside the box"));
+            }
+            Site::Surface { x0: x, x1: x }
+        } else if let Some(r) = pf.surface_range {
+            let [x0, x1] = r.get();
+            Site::Surface { x0, x1 }
+        } else if let Some(pt) = pf.point {
+            if !inside(pt) {
+                return Err(self.err(&format!("{base}.point"), "the point lies outside the box"));
+            }
+            Site::Point { x: pt[0], z: pt[1] }
+        } else if let Some(pt) = pf.tracer {
+            if !inside(pt) {
+                return Err(self.err(&format!("{base}.tracer"), "the tracer starts outside the box"));
+            }
+            *n_tracers += 1;
+            Site::Tracer {
+                x: pt[0],
+                z: pt[1],
+                index: *n_tracers - 1,
+            }
+        } else if let Some(r) = &pf.region {
+            let (x, z) = (r.x.get(), r.z.get());
+            // The probe is a mean over the particles inside: a region
+            // that holds none at the start would read NaN every step.
+            if cx.swarm.in_rectangle(x, z).next().is_none() {
+                let outside = x[1] < mx[0] || x[0] > mx[1] || z[1] < mz[0] || z[0] > mz[1];
+                return Err(self.err(
+                    &format!("{base}.region"),
+                    if outside {
+                        format!(
+                            "the region lies outside the box [{}, {}] × [{}, {}]",
+                            mx[0], mx[1], mz[0], mz[1]
+                        )
+                    } else {
+                        format!(
+                            "the region holds no particle at the start: it is smaller than the particle spacing (about {:.3e} × {:.3e}); enlarge it or raise particles.per_cell",
+                            (mx[1] - mx[0]) / (cx.nx as f64 * (cx.per_cell as f64).sqrt()),
+                            (mz[1] - mz[0]) / (cx.nz as f64 * (cx.per_cell as f64).sqrt())
+                        )
+                    },
+                ));
+            }
+            Site::Region { x, z }
+        } else {
+            Site::Domain
+        })
+    }
+
+    /// A probe's analytic value: the scene's solution gives the quantity,
+    /// and the compression solution is read at a point where it holds.
+    fn probe_analytic(&self, base: &str, pf: &ProbeFile, site: &Site, cx: &ProbeContext) -> Result<Analytic> {
+        let quantity = pf.quantity.quantity;
+        let Some(a) = cx.analytic else {
+            return Err(self.err(
+                &format!("{base}.analytic"),
+                "the probe asks for an analytic value but the scene has no [analytic] section",
+            ));
+        };
+        if !a.provides().contains(&quantity) {
+            return Err(self.err(
+                &format!("{base}.quantity"),
+                format!("the {} solution does not give `{}`", a.name(), pf.quantity.name),
+            ));
+        }
+        let point = match *site {
+            Site::Point { x, z } | Site::Tracer { x, z, .. } => Some((x, z)),
+            _ => None,
+        };
+        if let (Analytic::Compression(_), Some(AnalyticFile::Compression { material })) = (a, cx.analytic_file) {
+            let Some((x, z)) = point else {
+                return Err(self.err(
+                    base,
+                    "the compression solution varies in space: its probes need a point or tracer",
+                ));
+            };
+            let here = material_at(cx.regions, x, z).map(|m| cx.materials[m as usize].name.as_str());
+            // The analytic field holds in the sample and, when the far side is
+            // open, in the background too; pressure and stress only in the sample.
+            if matches!(
+                quantity,
+                Quantity::Pressure | Quantity::TauXx | Quantity::SqrtJ2 | Quantity::StrainRate
+            ) && here != Some(material.as_str())
+            {
+                return Err(self.err(base, format!("the compression solution's pressure and stress hold inside the sample `{material}`; this probe starts in `{}`", here.unwrap_or("nothing"))));
+            }
+        }
+        Ok(a.clone())
+    }
+
+    /// A boundary side: its condition where that side allows it, with finite velocities.
+    fn side(&self, field: &str, side: Side, s: &SideFile, x_range: [f64; 2]) -> Result<SideCondition> {
+        let until = |u: Option<f64>| -> Result<Option<f64>> {
+            match u {
+                Some(v) if !(v.is_finite() && v >= 0.0) => {
+                    Err(self.err(&format!("{field}.until"), format!("must be a time ≥ 0, got {v}")))
+                }
+                u => Ok(u),
+            }
+        };
+        Ok(match s {
+            SideFile::FreeSlip => SideCondition::FreeSlip,
+            SideFile::NoSlip => SideCondition::NoSlip,
+            SideFile::Open => SideCondition::Open,
+            SideFile::OpenHydrostatic { column_x } => {
+                if side == Side::Top {
+                    return Err(self.err(
+                        field,
+                        "open_hydrostatic is for the left, right and bottom sides (a top carries no column; use \"open\")",
+                    ));
+                }
+                if column_x.is_some() && side != Side::Bottom {
+                    return Err(self.err(
+                        &format!("{field}.column_x"),
+                        "only the bottom takes column_x (a side's column is the one at that side)",
+                    ));
+                }
+                if let Some(x) = column_x {
+                    let [x0, x1] = x_range;
+                    if !(x.is_finite() && *x >= x0 && *x <= x1) {
+                        return Err(self.err(
+                            &format!("{field}.column_x"),
+                            format!("must lie in the box, {x0} ≤ x ≤ {x1}, got {x}"),
+                        ));
+                    }
+                }
+                SideCondition::OpenHydrostatic { column_x: *column_x }
+            }
+            SideFile::FreeSurface => {
+                if side != Side::Top {
+                    return Err(self.err(field, "free_surface is for the top side"));
+                }
+                SideCondition::FreeSurface
+            }
+            SideFile::Periodic => SideCondition::Periodic,
+            SideFile::Velocity { vx, vz, until: u } => SideCondition::Velocity {
+                vx: self.finite(&format!("{field}.vx"), *vx)?,
+                vz: self.finite(&format!("{field}.vz"), *vz)?,
+                until: until(*u)?,
+            },
+            SideFile::MovingWall { vx, vz, until: u } => {
+                let (normal, wrong, key) = match side.normal_component() {
+                    0 => (vx, vz, "vx"),
+                    _ => (vz, vx, "vz"),
+                };
+                if wrong.is_some() {
+                    return Err(self.err(field, format!("a moving {} wall moves along its normal: give `{key}` only (its tangential velocity is free)", side.name())));
+                }
+                let Some(v) = normal else {
+                    return Err(self.err(
+                        field,
+                        format!("a moving {} wall needs its normal velocity `{key}`", side.name()),
+                    ));
+                };
+                SideCondition::MovingWall {
+                    normal_velocity: self.finite(&format!("{field}.{key}"), *v)?,
+                    until: until(*u)?,
+                }
+            }
+            SideFile::Flow { gradient, centre } => {
+                for v in gradient.iter().flatten() {
+                    self.finite(&format!("{field}.gradient"), *v)?;
+                }
+                self.finite(&format!("{field}.centre"), centre[0])?;
+                self.finite(&format!("{field}.centre"), centre[1])?;
+                SideCondition::Flow {
+                    gradient: *gradient,
+                    centre: *centre,
+                }
+            }
+        })
+    }
+
+    /// A geometry entry: a valid shape of a defined material, an initial
+    /// stress only on an elastic material.
+    fn region(&self, base: &str, g: &GeometryFile, index: &Index, materials: &[Material]) -> Result<Region> {
+        let (material, shape) = match g {
+            GeometryFile::Everywhere { material, .. } => (material, Shape::Everywhere),
+            GeometryFile::Layer { material, z, .. } => (
+                material,
+                Shape::Layer {
+                    z: self.range(&format!("{base}.z"), *z)?,
+                },
+            ),
+            GeometryFile::Rectangle { material, x, z, .. } => (
+                material,
+                Shape::Rectangle {
+                    x: self.range(&format!("{base}.x"), *x)?,
+                    z: self.range(&format!("{base}.z"), *z)?,
+                },
+            ),
+            GeometryFile::Circle {
+                material,
+                centre,
+                radius,
+                ..
+            } => {
+                self.finite(&format!("{base}.centre"), centre[0])?;
+                self.finite(&format!("{base}.centre"), centre[1])?;
+                (
+                    material,
+                    Shape::Circle {
+                        centre: *centre,
+                        radius: self.positive(&format!("{base}.radius"), *radius, "the radius")?,
+                    },
+                )
+            }
+            GeometryFile::Polygon { material, vertices, .. } => {
+                if vertices.len() < 3 {
+                    return Err(self.err(&format!("{base}.vertices"), "a polygon needs at least 3 vertices"));
+                }
+                for v in vertices {
+                    self.finite(&format!("{base}.vertices"), v[0])?;
+                    self.finite(&format!("{base}.vertices"), v[1])?;
+                }
+                let shape = Shape::Polygon {
+                    vertices: vertices.clone(),
+                };
+                if shape.area().unwrap_or(0.0) <= 0.0 {
+                    return Err(self.err(&format!("{base}.vertices"), "the polygon has zero area"));
+                }
+                (material, shape)
+            }
+            GeometryFile::BelowCosine {
+                material,
+                z0,
+                amplitude,
+                wavelength,
+                ..
+            } => (
+                material,
+                Shape::BelowCosine {
+                    z0: self.finite(&format!("{base}.z0"), *z0)?,
+                    amplitude: self.finite(&format!("{base}.amplitude"), *amplitude)?,
+                    wavelength: self.positive(&format!("{base}.wavelength"), *wavelength, "the wavelength")?,
+                },
+            ),
+        };
+        let Some(&m) = index.get(material) else {
+            let known: Vec<&str> = index.keys().map(String::as_str).collect();
+            return Err(self.err(
+                &format!("{base}.material"),
+                format!("unknown material `{material}`; the scene defines: {}", known.join(", ")),
+            ));
+        };
+        let initial_stress = match g.stress() {
+            Some(st) => {
+                self.finite(&format!("{base}.stress"), st[0])?;
+                self.finite(&format!("{base}.stress"), st[1])?;
+                if materials[m as usize].shear_modulus.is_none() {
+                    return Err(self.err(
+                        &format!("{base}.stress"),
+                        format!("material `{material}` has no shear modulus, so it keeps no stress: an initial stress needs an elastic material"),
+                    ));
+                }
+                Some(st)
+            }
+            None => None,
+        };
+        Ok(Region {
+            shape,
+            material: m,
+            initial_stress,
+        })
+    }
+
+    /// The analytic solution: its material, and the boundary conditions it is the solution for.
+    // The analytic solutions read every part of the validated scene.
+    #[allow(clippy::too_many_arguments)]
+    fn analytic(
+        &mut self,
+        a: &AnalyticFile,
+        boundary: &Boundary,
+        mesh: &Mesh,
+        materials: &[Material],
+        regions: &[Region],
+        index: &Index,
+        gravity: [f64; 2],
+    ) -> Result<Analytic> {
+        match a {
+            AnalyticFile::Flexure {
+                material,
+                mantle,
+                thickness,
+                load,
+                x_load,
+                broken,
+            } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let Some(&k) = index.get(mantle) else {
+                    return Err(self.err("analytic.mantle", format!("unknown material `{mantle}`")));
+                };
+                let rho = materials[k as usize].density;
+                let h = self.positive("analytic.thickness", *thickness, "the plate thickness")?;
+                let v0 = self.positive("analytic.load", *load, "the line load")?;
+                let g = -gravity[1];
+                if g <= 0.0 || gravity[0] != 0.0 {
+                    return Err(self.err("physics.gravity", "the flexure solution needs gravity straight down"));
+                }
+                if boundary.top != SideCondition::FreeSurface {
+                    return Err(self.err(
+                        "analytic",
+                        "the flexure solution is the deflection of a free surface: set boundary.top = \"free_surface\"",
+                    ));
+                }
+                let mu = m.shear_modulus.unwrap_or(f64::INFINITY);
+                Ok(Analytic::Flexure(crate::analytic::Flexure::new(
+                    mu, h, rho, g, v0, *x_load, *broken,
+                )))
+            }
+            AnalyticFile::Compression { material } => {
+                let Some(&m) = index.get(material) else {
+                    return Err(self.err("analytic.material", format!("unknown material `{material}`")));
+                };
+                let m = &materials[m as usize];
+                let speed = match boundary.top {
+                    SideCondition::MovingWall {
+                        normal_velocity,
+                        until: None,
+                    } if normal_velocity < 0.0 => -normal_velocity,
+                    _ => {
+                        return Err(self.err(
+                            "analytic",
+                            "the compression solution needs the top to be a moving wall going down at a constant speed: top = { type = \"moving_wall\", vz = -V }",
+                        ));
+                    }
+                };
+                if boundary.bottom != SideCondition::FreeSlip || boundary.left != SideCondition::FreeSlip {
+                    return Err(self.err(
+                        "analytic",
+                        "the compression solution needs a free-slip base (bottom) and a free-slip symmetry axis (left)",
+                    ));
+                }
+                if boundary.right != SideCondition::Open {
+                    self.warnings.push(
+                        "the compression solution assumes a traction-free far side; a closed right wall adds a confining pressure from the background".into(),
+                    );
+                }
+                Ok(Analytic::Compression(Compression {
+                    speed,
+                    h0: mesh.height(),
+                    z_base: mesh.z_range()[0],
+                    x_axis: mesh.x_range()[0],
+                    viscosity: m.viscosity,
+                    bulk_viscosity: m.bulk_viscosity,
+                    shear_modulus: m.shear_modulus,
+                    bulk_modulus: m.bulk_modulus,
+                }))
+            }
+            AnalyticFile::MaxwellShear { material } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let (
+                    SideCondition::Velocity {
+                        vx,
+                        vz: 0.0,
+                        until: Some(until),
+                    },
+                    SideCondition::NoSlip,
+                ) = (boundary.top, boundary.bottom)
+                else {
+                    return Err(self.err(
+                        "analytic",
+                        "the maxwell_shear solution needs a no-slip base and a top moving sideways until a time: top = { type = \"velocity\", vx = V, vz = 0.0, until = T }",
+                    ));
+                };
+                if !boundary.periodic_x() {
+                    return Err(self.err(
+                        "analytic",
+                        "the maxwell_shear solution needs periodic left and right sides",
+                    ));
+                }
+                Ok(Analytic::MaxwellShear(crate::analytic::MaxwellShear {
+                    speed: vx,
+                    height: mesh.height(),
+                    until,
+                    viscosity: m.viscosity,
+                    shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
+                }))
+            }
+            AnalyticFile::StressBuildup { material } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let sides = [boundary.left, boundary.right, boundary.bottom, boundary.top];
+                let SideCondition::Flow { gradient: g, .. } = sides[0] else {
+                    return Err(self.err("analytic", "the stress_buildup solution needs a pure-shear flow on every side: { type = \"flow\", gradient = [[e, 0], [0, -e]] }"));
+                };
+                if sides.iter().any(|s| *s != sides[0]) || g[0][1] != 0.0 || g[1][0] != 0.0 || g[0][0] != -g[1][1] {
+                    return Err(self.err("analytic", "the stress_buildup solution needs the same pure-shear flow gradient [[e, 0], [0, -e]] on every side"));
+                }
+                Ok(Analytic::StressBuildup(crate::analytic::StressBuildup {
+                    strain_rate: g[0][0],
+                    viscosity: m.viscosity,
+                    shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
+                }))
+            }
+            AnalyticFile::Relaxation { material } => {
+                let m = self.elastic_material(material, materials, index)?;
+                let k = index[material.as_str()];
+                let initial = regions
+                    .iter()
+                    .rev()
+                    .find(|r| r.material == k)
+                    .and_then(|r| r.initial_stress);
+                let Some(initial) = initial else {
+                    return Err(self.err("analytic", format!("the relaxation solution needs an initial stress on `{material}`'s geometry entry (stress = [τ_xx, τ_xz])")));
+                };
+                if regions.iter().any(|r| r.material != k) {
+                    return Err(self.err(
+                        "analytic",
+                        format!("the relaxation solution needs `{material}` to fill the box"),
+                    ));
+                }
+                Ok(Analytic::Relaxation(crate::analytic::Relaxation {
+                    initial,
+                    relaxation_time: m.relaxation_time().unwrap_or(f64::INFINITY),
+                }))
+            }
+        }
+    }
+
+    /// A material named by the analytic solution that has a shear modulus (a Maxwell material).
+    fn elastic_material<'m>(&self, name: &str, materials: &'m [Material], index: &Index) -> Result<&'m Material> {
+        let Some(&k) = index.get(name) else {
+            return Err(self.err("analytic.material", format!("unknown material `{name}`")));
+        };
+        let m = &materials[k as usize];
+        if m.shear_modulus.is_none() {
+            return Err(self.err(
+                "analytic.material",
+                format!("material `{name}` has no shear modulus: this solution is for a Maxwell material"),
+            ));
+        }
+        Ok(m)
+    }
+}
+
+/// The pressure iteration's settings (each field checked by its type).
+fn stokes(s: &SolverFile) -> StokesSettings {
+    StokesSettings {
+        penalty: s.penalty.get(),
+        divergence_tolerance: s.divergence_tolerance.get(),
+        max_iterations: s.max_pressure_iterations.get(),
+    }
+}
