@@ -12,21 +12,25 @@
 //! observed over the elastic interval Δt_e, which is checked against the
 //! shortest Maxwell relaxation time η/μ.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::analytic::{Analytic, Compression};
 use crate::boundary::{Boundary, Side, SideCondition};
 use crate::error::{Error, Result};
-use crate::geometry::{Region, Shape, material_at};
+use crate::geometry::{Region, Shape};
 use crate::material::{Material, Softening, YieldLaw};
 use crate::mesh::Mesh;
 use crate::nonlinear::NonlinearMethod;
-use crate::probe::{Probe, Quantity, Site};
 use crate::rheology::{ElasticSettings, HistoryScheme};
 use crate::stepper::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
 use crate::stokes::StokesSettings;
 use crate::swarm::{Population, Swarm};
+
+mod analytic;
+mod probes;
+
+use analytic::Sections;
+use probes::ProbeContext;
 
 use super::checked::{Iterations, MethodName, Positive};
 use super::file::{
@@ -48,21 +52,6 @@ pub(super) struct Validator<'a> {
     pub warnings: Vec<String>,
 }
 
-/// What the probe rules check a probe against.
-struct ProbeContext<'a> {
-    box_x: [f64; 2],
-    box_z: [f64; 2],
-    nx: usize,
-    nz: usize,
-    per_cell: usize,
-    swarm: &'a Swarm,
-    boundary: &'a Boundary,
-    analytic: Option<&'a Analytic>,
-    analytic_file: Option<&'a AnalyticFile>,
-    regions: &'a [Region],
-    materials: &'a [Material],
-}
-
 impl Validator<'_> {
     /// The model of the scene: each section's rules in turn.
     pub(super) fn build(&mut self, f: &SceneFile) -> Result<ModelSpec> {
@@ -82,7 +71,17 @@ impl Validator<'_> {
         let nonlinear = self.nonlinear(&f.solver, &materials)?;
         let analytic = match &f.analytic {
             None => None,
-            Some(a) => Some(self.analytic(a, &boundary, &mesh, &materials, &regions, &index, gravity)?),
+            Some(a) => Some(self.analytic(
+                a,
+                Sections {
+                    boundary: &boundary,
+                    mesh: &mesh,
+                    materials: &materials,
+                    regions: &regions,
+                    index: &index,
+                    gravity,
+                },
+            )?),
         };
         if let Some(a) = &analytic {
             self.analytic_without_yield(a, &materials);
@@ -471,201 +470,6 @@ impl Validator<'_> {
         })
     }
 
-    /// Warns when the analytic solution (which has no yield) is compared
-    /// with a scene where some material can yield.
-    fn analytic_without_yield(&mut self, a: &Analytic, materials: &[Material]) {
-        // With a yield law the column is the response without failure (a
-        // probe could read a 37 % "error" that is the yield itself).
-        let yielding: Vec<String> = materials
-            .iter()
-            .filter(|m| m.yield_law.is_some())
-            .map(|m| format!("`{}`", m.name))
-            .collect();
-        if !yielding.is_empty() {
-            self.warnings.push(format!(
-                "the {} solution has no yield but {} can yield: the `_analytic` values are the response without failure, exact only until a particle yields (the run's closing errors are split there)",
-                a.name(),
-                yielding.join(", ")
-            ));
-        }
-    }
-
-    /// Probes: unique names, each probe with its site and analytic value.
-    fn probes(&self, files: &[ProbeFile], cx: &ProbeContext) -> Result<Vec<Probe>> {
-        let mut probes = Vec::new();
-        let mut names = BTreeSet::new();
-        let mut n_tracers = 0;
-        for (k, pf) in files.iter().enumerate() {
-            let base = format!("probes.{k}");
-            if !names.insert(pf.name.as_str()) {
-                return Err(self.err(
-                    &format!("{base}.name"),
-                    format!("probe name `{}` is used twice", pf.name.as_str()),
-                ));
-            }
-            let quantity = pf.quantity.quantity;
-            let site = self.probe_site(&base, pf, cx, &mut n_tracers)?;
-            if quantity == Quantity::Vrms && site != Site::Domain {
-                return Err(self.err(
-                    &format!("{base}.quantity"),
-                    "vrms is a whole-box quantity: use it without point, tracer or region",
-                ));
-            }
-            let analytic = match pf.analytic {
-                true => Some(self.probe_analytic(&base, pf, &site, cx)?),
-                false => None,
-            };
-            probes.push(Probe {
-                name: pf.name.as_str().to_string(),
-                quantity,
-                site,
-                analytic,
-            });
-        }
-        Ok(probes)
-    }
-
-    /// A probe's site: one of point, tracer, region, domain or a stretch of
-    /// the free surface (for the topography quantities only), inside the box.
-    fn probe_site(&self, base: &str, pf: &ProbeFile, cx: &ProbeContext, n_tracers: &mut usize) -> Result<Site> {
-        let quantity = pf.quantity.quantity;
-        let (mx, mz) = (cx.box_x, cx.box_z);
-        let n_sites = pf.point.is_some() as u8
-            + pf.tracer.is_some() as u8
-            + pf.region.is_some() as u8
-            + pf.domain as u8
-            + pf.surface_x.is_some() as u8
-            + pf.surface_range.is_some() as u8;
-        if n_sites > 1 {
-            return Err(self.err(
-                base,
-                "give one of point, tracer, region, domain, surface_x or surface_range",
-            ));
-        }
-        let on_surface = matches!(
-            quantity,
-            Quantity::Topography | Quantity::TopographyMax | Quantity::TopographyArgmax
-        );
-        if on_surface && cx.boundary.top != SideCondition::FreeSurface {
-            return Err(self.err(
-                &format!("{base}.quantity"),
-                "topography needs a free-surface top (boundary.top = \"free_surface\")",
-            ));
-        }
-        let wants = if quantity == Quantity::Topography {
-            (
-                pf.surface_x.is_some(),
-                "topography is read at a point of the surface: give surface_x = x",
-            )
-        } else {
-            (
-                pf.surface_range.is_some(),
-                "topography_max and topography_argmax are read over a stretch of the surface: give surface_range = [x0, x1]",
-            )
-        };
-        if on_surface != (pf.surface_x.is_some() || pf.surface_range.is_some()) || (on_surface && !wants.0) {
-            return Err(self.err(
-                base,
-                if on_surface {
-                    wants.1
-                } else {
-                    "surface_x and surface_range are for the topography quantities"
-                },
-            ));
-        }
-        let inside = |q: [f64; 2]| q[0] >= mx[0] && q[0] <= mx[1] && q[1] >= mz[0] && q[1] <= mz[1];
-        Ok(if let Some(x) = pf.surface_x {
-            if !(x.is_finite() && x >= mx[0] && x <= mx[1]) {
-                return Err(self.err(&format!("{base}.surface_x"), "the point lies outside the box"));
-            }
-            Site::Surface { x0: x, x1: x }
-        } else if let Some(r) = pf.surface_range {
-            let [x0, x1] = r.get();
-            Site::Surface { x0, x1 }
-        } else if let Some(pt) = pf.point {
-            if !inside(pt) {
-                return Err(self.err(&format!("{base}.point"), "the point lies outside the box"));
-            }
-            Site::Point { x: pt[0], z: pt[1] }
-        } else if let Some(pt) = pf.tracer {
-            if !inside(pt) {
-                return Err(self.err(&format!("{base}.tracer"), "the tracer starts outside the box"));
-            }
-            *n_tracers += 1;
-            Site::Tracer {
-                x: pt[0],
-                z: pt[1],
-                index: *n_tracers - 1,
-            }
-        } else if let Some(r) = &pf.region {
-            let (x, z) = (r.x.get(), r.z.get());
-            // The probe is a mean over the particles inside: a region
-            // that holds none at the start would read NaN every step.
-            if cx.swarm.in_rectangle(x, z).next().is_none() {
-                let outside = x[1] < mx[0] || x[0] > mx[1] || z[1] < mz[0] || z[0] > mz[1];
-                return Err(self.err(
-                    &format!("{base}.region"),
-                    if outside {
-                        format!(
-                            "the region lies outside the box [{}, {}] × [{}, {}]",
-                            mx[0], mx[1], mz[0], mz[1]
-                        )
-                    } else {
-                        format!(
-                            "the region holds no particle at the start: it is smaller than the particle spacing (about {:.3e} × {:.3e}); enlarge it or raise particles.per_cell",
-                            (mx[1] - mx[0]) / (cx.nx as f64 * (cx.per_cell as f64).sqrt()),
-                            (mz[1] - mz[0]) / (cx.nz as f64 * (cx.per_cell as f64).sqrt())
-                        )
-                    },
-                ));
-            }
-            Site::Region { x, z }
-        } else {
-            Site::Domain
-        })
-    }
-
-    /// A probe's analytic value: the scene's solution gives the quantity,
-    /// and the compression solution is read at a point where it holds.
-    fn probe_analytic(&self, base: &str, pf: &ProbeFile, site: &Site, cx: &ProbeContext) -> Result<Analytic> {
-        let quantity = pf.quantity.quantity;
-        let Some(a) = cx.analytic else {
-            return Err(self.err(
-                &format!("{base}.analytic"),
-                "the probe asks for an analytic value but the scene has no [analytic] section",
-            ));
-        };
-        if !a.provides().contains(&quantity) {
-            return Err(self.err(
-                &format!("{base}.quantity"),
-                format!("the {} solution does not give `{}`", a.name(), pf.quantity.name),
-            ));
-        }
-        let point = match *site {
-            Site::Point { x, z } | Site::Tracer { x, z, .. } => Some((x, z)),
-            _ => None,
-        };
-        if let (Analytic::Compression(_), Some(AnalyticFile::Compression { material })) = (a, cx.analytic_file) {
-            let Some((x, z)) = point else {
-                return Err(self.err(
-                    base,
-                    "the compression solution varies in space: its probes need a point or tracer",
-                ));
-            };
-            let here = material_at(cx.regions, x, z).map(|m| cx.materials[m as usize].name.as_str());
-            // The analytic field holds in the sample and, when the far side is
-            // open, in the background too; pressure and stress only in the sample.
-            if matches!(
-                quantity,
-                Quantity::Pressure | Quantity::TauXx | Quantity::SqrtJ2 | Quantity::StrainRate
-            ) && here != Some(material.as_str())
-            {
-                return Err(self.err(base, format!("the compression solution's pressure and stress hold inside the sample `{material}`; this probe starts in `{}`", here.unwrap_or("nothing"))));
-            }
-        }
-        Ok(a.clone())
-    }
-
     /// A boundary side: its condition where that side allows it, with finite velocities.
     fn side(&self, field: &str, side: Side, s: &SideFile, x_range: [f64; 2]) -> Result<SideCondition> {
         let until = |u: Option<f64>| -> Result<Option<f64>> {
@@ -840,174 +644,6 @@ impl Validator<'_> {
             material: m,
             initial_stress,
         })
-    }
-
-    /// The analytic solution: its material, and the boundary conditions it is the solution for.
-    // The analytic solutions read every part of the validated scene.
-    #[allow(clippy::too_many_arguments)]
-    fn analytic(
-        &mut self,
-        a: &AnalyticFile,
-        boundary: &Boundary,
-        mesh: &Mesh,
-        materials: &[Material],
-        regions: &[Region],
-        index: &Index,
-        gravity: [f64; 2],
-    ) -> Result<Analytic> {
-        match a {
-            AnalyticFile::Flexure {
-                material,
-                mantle,
-                thickness,
-                load,
-                x_load,
-                broken,
-            } => {
-                let m = self.elastic_material(material, materials, index)?;
-                let Some(&k) = index.get(mantle) else {
-                    return Err(self.err("analytic.mantle", format!("unknown material `{mantle}`")));
-                };
-                let rho = materials[k as usize].density;
-                let h = self.positive("analytic.thickness", *thickness, "the plate thickness")?;
-                let v0 = self.positive("analytic.load", *load, "the line load")?;
-                let g = -gravity[1];
-                if g <= 0.0 || gravity[0] != 0.0 {
-                    return Err(self.err("physics.gravity", "the flexure solution needs gravity straight down"));
-                }
-                if boundary.top != SideCondition::FreeSurface {
-                    return Err(self.err(
-                        "analytic",
-                        "the flexure solution is the deflection of a free surface: set boundary.top = \"free_surface\"",
-                    ));
-                }
-                let mu = m.shear_modulus.unwrap_or(f64::INFINITY);
-                Ok(Analytic::Flexure(crate::analytic::Flexure::new(
-                    mu, h, rho, g, v0, *x_load, *broken,
-                )))
-            }
-            AnalyticFile::Compression { material } => {
-                let Some(&m) = index.get(material) else {
-                    return Err(self.err("analytic.material", format!("unknown material `{material}`")));
-                };
-                let m = &materials[m as usize];
-                let speed = match boundary.top {
-                    SideCondition::MovingWall {
-                        normal_velocity,
-                        until: None,
-                    } if normal_velocity < 0.0 => -normal_velocity,
-                    _ => {
-                        return Err(self.err(
-                            "analytic",
-                            "the compression solution needs the top to be a moving wall going down at a constant speed: top = { type = \"moving_wall\", vz = -V }",
-                        ));
-                    }
-                };
-                if boundary.bottom != SideCondition::FreeSlip || boundary.left != SideCondition::FreeSlip {
-                    return Err(self.err(
-                        "analytic",
-                        "the compression solution needs a free-slip base (bottom) and a free-slip symmetry axis (left)",
-                    ));
-                }
-                if boundary.right != SideCondition::Open {
-                    self.warnings.push(
-                        "the compression solution assumes a traction-free far side; a closed right wall adds a confining pressure from the background".into(),
-                    );
-                }
-                Ok(Analytic::Compression(Compression {
-                    speed,
-                    h0: mesh.height(),
-                    z_base: mesh.z_range()[0],
-                    x_axis: mesh.x_range()[0],
-                    viscosity: m.viscosity,
-                    bulk_viscosity: m.bulk_viscosity,
-                    shear_modulus: m.shear_modulus,
-                    bulk_modulus: m.bulk_modulus,
-                }))
-            }
-            AnalyticFile::MaxwellShear { material } => {
-                let m = self.elastic_material(material, materials, index)?;
-                let (
-                    SideCondition::Velocity {
-                        vx,
-                        vz: 0.0,
-                        until: Some(until),
-                    },
-                    SideCondition::NoSlip,
-                ) = (boundary.top, boundary.bottom)
-                else {
-                    return Err(self.err(
-                        "analytic",
-                        "the maxwell_shear solution needs a no-slip base and a top moving sideways until a time: top = { type = \"velocity\", vx = V, vz = 0.0, until = T }",
-                    ));
-                };
-                if !boundary.periodic_x() {
-                    return Err(self.err(
-                        "analytic",
-                        "the maxwell_shear solution needs periodic left and right sides",
-                    ));
-                }
-                Ok(Analytic::MaxwellShear(crate::analytic::MaxwellShear {
-                    speed: vx,
-                    height: mesh.height(),
-                    until,
-                    viscosity: m.viscosity,
-                    shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
-                }))
-            }
-            AnalyticFile::StressBuildup { material } => {
-                let m = self.elastic_material(material, materials, index)?;
-                let sides = [boundary.left, boundary.right, boundary.bottom, boundary.top];
-                let SideCondition::Flow { gradient: g, .. } = sides[0] else {
-                    return Err(self.err("analytic", "the stress_buildup solution needs a pure-shear flow on every side: { type = \"flow\", gradient = [[e, 0], [0, -e]] }"));
-                };
-                if sides.iter().any(|s| *s != sides[0]) || g[0][1] != 0.0 || g[1][0] != 0.0 || g[0][0] != -g[1][1] {
-                    return Err(self.err("analytic", "the stress_buildup solution needs the same pure-shear flow gradient [[e, 0], [0, -e]] on every side"));
-                }
-                Ok(Analytic::StressBuildup(crate::analytic::StressBuildup {
-                    strain_rate: g[0][0],
-                    viscosity: m.viscosity,
-                    shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
-                }))
-            }
-            AnalyticFile::Relaxation { material } => {
-                let m = self.elastic_material(material, materials, index)?;
-                let k = index[material.as_str()];
-                let initial = regions
-                    .iter()
-                    .rev()
-                    .find(|r| r.material == k)
-                    .and_then(|r| r.initial_stress);
-                let Some(initial) = initial else {
-                    return Err(self.err("analytic", format!("the relaxation solution needs an initial stress on `{material}`'s geometry entry (stress = [τ_xx, τ_xz])")));
-                };
-                if regions.iter().any(|r| r.material != k) {
-                    return Err(self.err(
-                        "analytic",
-                        format!("the relaxation solution needs `{material}` to fill the box"),
-                    ));
-                }
-                Ok(Analytic::Relaxation(crate::analytic::Relaxation {
-                    initial,
-                    relaxation_time: m.relaxation_time().unwrap_or(f64::INFINITY),
-                }))
-            }
-        }
-    }
-
-    /// A material named by the analytic solution that has a shear modulus (a Maxwell material).
-    fn elastic_material<'m>(&self, name: &str, materials: &'m [Material], index: &Index) -> Result<&'m Material> {
-        let Some(&k) = index.get(name) else {
-            return Err(self.err("analytic.material", format!("unknown material `{name}`")));
-        };
-        let m = &materials[k as usize];
-        if m.shear_modulus.is_none() {
-            return Err(self.err(
-                "analytic.material",
-                format!("material `{name}` has no shear modulus: this solution is for a Maxwell material"),
-            ));
-        }
-        Ok(m)
     }
 }
 

@@ -1,0 +1,206 @@
+//! Probes: what each reads, where, and the analytic value it is compared with.
+
+use std::collections::BTreeSet;
+
+use crate::analytic::Analytic;
+use crate::boundary::{Boundary, SideCondition};
+use crate::error::Result;
+use crate::geometry::{Region, material_at};
+use crate::material::Material;
+use crate::probe::{Probe, Quantity, Site};
+use crate::swarm::Swarm;
+
+use super::{AnalyticFile, ProbeFile, Validator};
+
+/// What the probe rules check a probe against.
+pub(super) struct ProbeContext<'a> {
+    pub box_x: [f64; 2],
+    pub box_z: [f64; 2],
+    pub nx: usize,
+    pub nz: usize,
+    pub per_cell: usize,
+    pub swarm: &'a Swarm,
+    pub boundary: &'a Boundary,
+    pub analytic: Option<&'a Analytic>,
+    pub analytic_file: Option<&'a AnalyticFile>,
+    pub regions: &'a [Region],
+    pub materials: &'a [Material],
+}
+
+impl Validator<'_> {
+    /// Probes: unique names, each probe with its site and analytic value.
+    pub(super) fn probes(&self, files: &[ProbeFile], cx: &ProbeContext) -> Result<Vec<Probe>> {
+        let mut probes = Vec::new();
+        let mut names = BTreeSet::new();
+        let mut n_tracers = 0;
+        for (k, pf) in files.iter().enumerate() {
+            let base = format!("probes.{k}");
+            if !names.insert(pf.name.as_str()) {
+                return Err(self.err(
+                    &format!("{base}.name"),
+                    format!("probe name `{}` is used twice", pf.name.as_str()),
+                ));
+            }
+            let quantity = pf.quantity.quantity;
+            let site = self.probe_site(&base, pf, cx, &mut n_tracers)?;
+            if quantity == Quantity::Vrms && site != Site::Domain {
+                return Err(self.err(
+                    &format!("{base}.quantity"),
+                    "vrms is a whole-box quantity: use it without point, tracer or region",
+                ));
+            }
+            let analytic = match pf.analytic {
+                true => Some(self.probe_analytic(&base, pf, &site, cx)?),
+                false => None,
+            };
+            probes.push(Probe {
+                name: pf.name.as_str().to_string(),
+                quantity,
+                site,
+                analytic,
+            });
+        }
+        Ok(probes)
+    }
+
+    /// A probe's site: one of point, tracer, region, domain or a stretch of
+    /// the free surface (for the topography quantities only), inside the box.
+    fn probe_site(&self, base: &str, pf: &ProbeFile, cx: &ProbeContext, n_tracers: &mut usize) -> Result<Site> {
+        let quantity = pf.quantity.quantity;
+        let (mx, mz) = (cx.box_x, cx.box_z);
+        let n_sites = pf.point.is_some() as u8
+            + pf.tracer.is_some() as u8
+            + pf.region.is_some() as u8
+            + pf.domain as u8
+            + pf.surface_x.is_some() as u8
+            + pf.surface_range.is_some() as u8;
+        if n_sites > 1 {
+            return Err(self.err(
+                base,
+                "give one of point, tracer, region, domain, surface_x or surface_range",
+            ));
+        }
+        let on_surface = matches!(
+            quantity,
+            Quantity::Topography | Quantity::TopographyMax | Quantity::TopographyArgmax
+        );
+        if on_surface && cx.boundary.top != SideCondition::FreeSurface {
+            return Err(self.err(
+                &format!("{base}.quantity"),
+                "topography needs a free-surface top (boundary.top = \"free_surface\")",
+            ));
+        }
+        let wants = if quantity == Quantity::Topography {
+            (
+                pf.surface_x.is_some(),
+                "topography is read at a point of the surface: give surface_x = x",
+            )
+        } else {
+            (
+                pf.surface_range.is_some(),
+                "topography_max and topography_argmax are read over a stretch of the surface: give surface_range = [x0, x1]",
+            )
+        };
+        if on_surface != (pf.surface_x.is_some() || pf.surface_range.is_some()) || (on_surface && !wants.0) {
+            return Err(self.err(
+                base,
+                if on_surface {
+                    wants.1
+                } else {
+                    "surface_x and surface_range are for the topography quantities"
+                },
+            ));
+        }
+        let inside = |q: [f64; 2]| q[0] >= mx[0] && q[0] <= mx[1] && q[1] >= mz[0] && q[1] <= mz[1];
+        Ok(if let Some(x) = pf.surface_x {
+            if !(x.is_finite() && x >= mx[0] && x <= mx[1]) {
+                return Err(self.err(&format!("{base}.surface_x"), "the point lies outside the box"));
+            }
+            Site::Surface { x0: x, x1: x }
+        } else if let Some(r) = pf.surface_range {
+            let [x0, x1] = r.get();
+            Site::Surface { x0, x1 }
+        } else if let Some(pt) = pf.point {
+            if !inside(pt) {
+                return Err(self.err(&format!("{base}.point"), "the point lies outside the box"));
+            }
+            Site::Point { x: pt[0], z: pt[1] }
+        } else if let Some(pt) = pf.tracer {
+            if !inside(pt) {
+                return Err(self.err(&format!("{base}.tracer"), "the tracer starts outside the box"));
+            }
+            *n_tracers += 1;
+            Site::Tracer {
+                x: pt[0],
+                z: pt[1],
+                index: *n_tracers - 1,
+            }
+        } else if let Some(r) = &pf.region {
+            let (x, z) = (r.x.get(), r.z.get());
+            // The probe is a mean over the particles inside: a region
+            // that holds none at the start would read NaN every step.
+            if cx.swarm.in_rectangle(x, z).next().is_none() {
+                let outside = x[1] < mx[0] || x[0] > mx[1] || z[1] < mz[0] || z[0] > mz[1];
+                return Err(self.err(
+                    &format!("{base}.region"),
+                    if outside {
+                        format!(
+                            "the region lies outside the box [{}, {}] × [{}, {}]",
+                            mx[0], mx[1], mz[0], mz[1]
+                        )
+                    } else {
+                        format!(
+                            "the region holds no particle at the start: it is smaller than the particle spacing (about {:.3e} × {:.3e}); enlarge it or raise particles.per_cell",
+                            (mx[1] - mx[0]) / (cx.nx as f64 * (cx.per_cell as f64).sqrt()),
+                            (mz[1] - mz[0]) / (cx.nz as f64 * (cx.per_cell as f64).sqrt())
+                        )
+                    },
+                ));
+            }
+            Site::Region { x, z }
+        } else {
+            Site::Domain
+        })
+    }
+
+    /// A probe's analytic value: the scene's solution gives the quantity,
+    /// and the compression solution is read at a point where it holds.
+    fn probe_analytic(&self, base: &str, pf: &ProbeFile, site: &Site, cx: &ProbeContext) -> Result<Analytic> {
+        let quantity = pf.quantity.quantity;
+        let Some(a) = cx.analytic else {
+            return Err(self.err(
+                &format!("{base}.analytic"),
+                "the probe asks for an analytic value but the scene has no [analytic] section",
+            ));
+        };
+        if !a.provides().contains(&quantity) {
+            return Err(self.err(
+                &format!("{base}.quantity"),
+                format!("the {} solution does not give `{}`", a.name(), pf.quantity.name),
+            ));
+        }
+        let point = match *site {
+            Site::Point { x, z } | Site::Tracer { x, z, .. } => Some((x, z)),
+            _ => None,
+        };
+        if let (Analytic::Compression(_), Some(AnalyticFile::Compression { material })) = (a, cx.analytic_file) {
+            let Some((x, z)) = point else {
+                return Err(self.err(
+                    base,
+                    "the compression solution varies in space: its probes need a point or tracer",
+                ));
+            };
+            let here = material_at(cx.regions, x, z).map(|m| cx.materials[m as usize].name.as_str());
+            // The analytic field holds in the sample and, when the far side is
+            // open, in the background too; pressure and stress only in the sample.
+            if matches!(
+                quantity,
+                Quantity::Pressure | Quantity::TauXx | Quantity::SqrtJ2 | Quantity::StrainRate
+            ) && here != Some(material.as_str())
+            {
+                return Err(self.err(base, format!("the compression solution's pressure and stress hold inside the sample `{material}`; this probe starts in `{}`", here.unwrap_or("nothing"))));
+            }
+        }
+        Ok(a.clone())
+    }
+}
