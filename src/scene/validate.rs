@@ -472,42 +472,11 @@ impl Validator<'_> {
 
     /// A boundary side: its condition where that side allows it, with finite velocities.
     fn side(&self, field: &str, side: Side, s: &SideFile, x_range: [f64; 2]) -> Result<SideCondition> {
-        let until = |u: Option<f64>| -> Result<Option<f64>> {
-            match u {
-                Some(v) if !(v.is_finite() && v >= 0.0) => {
-                    Err(self.err(&format!("{field}.until"), format!("must be a time ≥ 0, got {v}")))
-                }
-                u => Ok(u),
-            }
-        };
         Ok(match s {
             SideFile::FreeSlip => SideCondition::FreeSlip,
             SideFile::NoSlip => SideCondition::NoSlip,
             SideFile::Open => SideCondition::Open,
-            SideFile::OpenHydrostatic { column_x } => {
-                if side == Side::Top {
-                    return Err(self.err(
-                        field,
-                        "open_hydrostatic is for the left, right and bottom sides (a top carries no column; use \"open\")",
-                    ));
-                }
-                if column_x.is_some() && side != Side::Bottom {
-                    return Err(self.err(
-                        &format!("{field}.column_x"),
-                        "only the bottom takes column_x (a side's column is the one at that side)",
-                    ));
-                }
-                if let Some(x) = column_x {
-                    let [x0, x1] = x_range;
-                    if !(x.is_finite() && *x >= x0 && *x <= x1) {
-                        return Err(self.err(
-                            &format!("{field}.column_x"),
-                            format!("must lie in the box, {x0} ≤ x ≤ {x1}, got {x}"),
-                        ));
-                    }
-                }
-                SideCondition::OpenHydrostatic { column_x: *column_x }
-            }
+            SideFile::OpenHydrostatic { column_x } => self.open_hydrostatic(field, side, *column_x, x_range)?,
             SideFile::FreeSurface => {
                 if side != Side::Top {
                     return Err(self.err(field, "free_surface is for the top side"));
@@ -515,30 +484,12 @@ impl Validator<'_> {
                 SideCondition::FreeSurface
             }
             SideFile::Periodic => SideCondition::Periodic,
-            SideFile::Velocity { vx, vz, until: u } => SideCondition::Velocity {
+            SideFile::Velocity { vx, vz, until } => SideCondition::Velocity {
                 vx: self.finite(&format!("{field}.vx"), *vx)?,
                 vz: self.finite(&format!("{field}.vz"), *vz)?,
-                until: until(*u)?,
+                until: self.until(field, *until)?,
             },
-            SideFile::MovingWall { vx, vz, until: u } => {
-                let (normal, wrong, key) = match side.normal_component() {
-                    0 => (vx, vz, "vx"),
-                    _ => (vz, vx, "vz"),
-                };
-                if wrong.is_some() {
-                    return Err(self.err(field, format!("a moving {} wall moves along its normal: give `{key}` only (its tangential velocity is free)", side.name())));
-                }
-                let Some(v) = normal else {
-                    return Err(self.err(
-                        field,
-                        format!("a moving {} wall needs its normal velocity `{key}`", side.name()),
-                    ));
-                };
-                SideCondition::MovingWall {
-                    normal_velocity: self.finite(&format!("{field}.{key}"), *v)?,
-                    until: until(*u)?,
-                }
-            }
+            SideFile::MovingWall { vx, vz, until } => self.moving_wall(field, side, [*vx, *vz], *until)?,
             SideFile::Flow { gradient, centre } => {
                 for v in gradient.iter().flatten() {
                     self.finite(&format!("{field}.gradient"), *v)?;
@@ -553,10 +504,118 @@ impl Validator<'_> {
         })
     }
 
+    /// The time a side's motion stops: ≥ 0 when given.
+    fn until(&self, field: &str, until: Option<f64>) -> Result<Option<f64>> {
+        match until {
+            Some(v) if !(v.is_finite() && v >= 0.0) => {
+                Err(self.err(&format!("{field}.until"), format!("must be a time ≥ 0, got {v}")))
+            }
+            u => Ok(u),
+        }
+    }
+
+    /// An open side under the hydrostatic pressure of a column: not the
+    /// top; only the bottom takes a `column_x`, inside the box.
+    fn open_hydrostatic(
+        &self,
+        field: &str,
+        side: Side,
+        column_x: Option<f64>,
+        x_range: [f64; 2],
+    ) -> Result<SideCondition> {
+        if side == Side::Top {
+            return Err(self.err(
+                field,
+                "open_hydrostatic is for the left, right and bottom sides (a top carries no column; use \"open\")",
+            ));
+        }
+        if column_x.is_some() && side != Side::Bottom {
+            return Err(self.err(
+                &format!("{field}.column_x"),
+                "only the bottom takes column_x (a side's column is the one at that side)",
+            ));
+        }
+        if let Some(x) = column_x {
+            let [x0, x1] = x_range;
+            if !(x.is_finite() && x >= x0 && x <= x1) {
+                return Err(self.err(
+                    &format!("{field}.column_x"),
+                    format!("must lie in the box, {x0} ≤ x ≤ {x1}, got {x}"),
+                ));
+            }
+        }
+        Ok(SideCondition::OpenHydrostatic { column_x })
+    }
+
+    /// A wall moving along its normal: the normal velocity only, finite.
+    fn moving_wall(
+        &self,
+        field: &str,
+        side: Side,
+        [vx, vz]: [Option<f64>; 2],
+        until: Option<f64>,
+    ) -> Result<SideCondition> {
+        let (normal, wrong, key) = match side.normal_component() {
+            0 => (vx, vz, "vx"),
+            _ => (vz, vx, "vz"),
+        };
+        if wrong.is_some() {
+            return Err(self.err(
+                field,
+                format!(
+                    "a moving {} wall moves along its normal: give `{key}` only (its tangential velocity is free)",
+                    side.name()
+                ),
+            ));
+        }
+        let Some(v) = normal else {
+            return Err(self.err(
+                field,
+                format!("a moving {} wall needs its normal velocity `{key}`", side.name()),
+            ));
+        };
+        Ok(SideCondition::MovingWall {
+            normal_velocity: self.finite(&format!("{field}.{key}"), v)?,
+            until: self.until(field, until)?,
+        })
+    }
+
     /// A geometry entry: a valid shape of a defined material, an initial
     /// stress only on an elastic material.
     fn region(&self, base: &str, g: &GeometryFile, index: &Index, materials: &[Material]) -> Result<Region> {
-        let (material, shape) = match g {
+        let (material, shape) = self.shape(base, g)?;
+        let Some(&m) = index.get(material) else {
+            let known: Vec<&str> = index.keys().map(String::as_str).collect();
+            return Err(self.err(
+                &format!("{base}.material"),
+                format!("unknown material `{material}`; the scene defines: {}", known.join(", ")),
+            ));
+        };
+        let initial_stress = match g.stress() {
+            Some(st) => {
+                self.finite(&format!("{base}.stress"), st[0])?;
+                self.finite(&format!("{base}.stress"), st[1])?;
+                if materials[m as usize].shear_modulus.is_none() {
+                    return Err(self.err(
+                        &format!("{base}.stress"),
+                        format!("material `{material}` has no shear modulus, so it keeps no stress: an initial stress needs an elastic material"),
+                    ));
+                }
+                Some(st)
+            }
+            None => None,
+        };
+        Ok(Region {
+            shape,
+            material: m,
+            initial_stress,
+        })
+    }
+
+    /// A geometry entry's shape: finite coordinates, increasing ranges, a
+    /// positive radius and wavelength, a polygon of 3 vertices or more with an area.
+    fn shape<'g>(&self, base: &str, g: &'g GeometryFile) -> Result<(&'g str, Shape)> {
+        Ok(match g {
             GeometryFile::Everywhere { material, .. } => (material, Shape::Everywhere),
             GeometryFile::Layer { material, z, .. } => (
                 material,
@@ -617,32 +676,6 @@ impl Validator<'_> {
                     wavelength: self.positive(&format!("{base}.wavelength"), *wavelength, "the wavelength")?,
                 },
             ),
-        };
-        let Some(&m) = index.get(material) else {
-            let known: Vec<&str> = index.keys().map(String::as_str).collect();
-            return Err(self.err(
-                &format!("{base}.material"),
-                format!("unknown material `{material}`; the scene defines: {}", known.join(", ")),
-            ));
-        };
-        let initial_stress = match g.stress() {
-            Some(st) => {
-                self.finite(&format!("{base}.stress"), st[0])?;
-                self.finite(&format!("{base}.stress"), st[1])?;
-                if materials[m as usize].shear_modulus.is_none() {
-                    return Err(self.err(
-                        &format!("{base}.stress"),
-                        format!("material `{material}` has no shear modulus, so it keeps no stress: an initial stress needs an elastic material"),
-                    ));
-                }
-                Some(st)
-            }
-            None => None,
-        };
-        Ok(Region {
-            shape,
-            material: m,
-            initial_stress,
         })
     }
 }

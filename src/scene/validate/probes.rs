@@ -63,11 +63,11 @@ impl Validator<'_> {
         Ok(probes)
     }
 
-    /// A probe's site: one of point, tracer, region, domain or a stretch of
-    /// the free surface (for the topography quantities only), inside the box.
-    fn probe_site(&self, base: &str, pf: &ProbeFile, cx: &ProbeContext, n_tracers: &mut usize) -> Result<Site> {
+    /// A probe's site choice: at most one of point, tracer, region, domain,
+    /// surface_x or surface_range, and a stretch of the free surface exactly
+    /// for the topography quantities (which need a free-surface top).
+    fn site_choice(&self, base: &str, pf: &ProbeFile, cx: &ProbeContext) -> Result<()> {
         let quantity = pf.quantity.quantity;
-        let (mx, mz) = (cx.box_x, cx.box_z);
         let n_sites = pf.point.is_some() as u8
             + pf.tracer.is_some() as u8
             + pf.region.is_some() as u8
@@ -111,6 +111,13 @@ impl Validator<'_> {
                 },
             ));
         }
+        Ok(())
+    }
+
+    /// A probe's site, inside the box (a region holding particles at the start).
+    fn probe_site(&self, base: &str, pf: &ProbeFile, cx: &ProbeContext, n_tracers: &mut usize) -> Result<Site> {
+        self.site_choice(base, pf, cx)?;
+        let (mx, mz) = (cx.box_x, cx.box_z);
         let inside = |q: [f64; 2]| q[0] >= mx[0] && q[0] <= mx[1] && q[1] >= mz[0] && q[1] <= mz[1];
         Ok(if let Some(x) = pf.surface_x {
             if !(x.is_finite() && x >= mx[0] && x <= mx[1]) {
@@ -137,30 +144,36 @@ impl Validator<'_> {
             }
         } else if let Some(r) = &pf.region {
             let (x, z) = (r.x.get(), r.z.get());
-            // The probe is a mean over the particles inside: a region
-            // that holds none at the start would read NaN every step.
-            if cx.swarm.in_rectangle(x, z).next().is_none() {
-                let outside = x[1] < mx[0] || x[0] > mx[1] || z[1] < mz[0] || z[0] > mz[1];
-                return Err(self.err(
-                    &format!("{base}.region"),
-                    if outside {
-                        format!(
-                            "the region lies outside the box [{}, {}] × [{}, {}]",
-                            mx[0], mx[1], mz[0], mz[1]
-                        )
-                    } else {
-                        format!(
-                            "the region holds no particle at the start: it is smaller than the particle spacing (about {:.3e} × {:.3e}); enlarge it or raise particles.per_cell",
-                            (mx[1] - mx[0]) / (cx.nx as f64 * (cx.per_cell as f64).sqrt()),
-                            (mz[1] - mz[0]) / (cx.nz as f64 * (cx.per_cell as f64).sqrt())
-                        )
-                    },
-                ));
-            }
+            self.region_holds_particles(base, x, z, cx)?;
             Site::Region { x, z }
         } else {
             Site::Domain
         })
+    }
+
+    /// A region probe is a mean over the particles inside: a region that
+    /// holds none at the start would read NaN every step.
+    fn region_holds_particles(&self, base: &str, x: [f64; 2], z: [f64; 2], cx: &ProbeContext) -> Result<()> {
+        let (mx, mz) = (cx.box_x, cx.box_z);
+        if cx.swarm.in_rectangle(x, z).next().is_none() {
+            let outside = x[1] < mx[0] || x[0] > mx[1] || z[1] < mz[0] || z[0] > mz[1];
+            return Err(self.err(
+                &format!("{base}.region"),
+                if outside {
+                    format!(
+                        "the region lies outside the box [{}, {}] × [{}, {}]",
+                        mx[0], mx[1], mz[0], mz[1]
+                    )
+                } else {
+                    format!(
+                        "the region holds no particle at the start: it is smaller than the particle spacing (about {:.3e} × {:.3e}); enlarge it or raise particles.per_cell",
+                        (mx[1] - mx[0]) / (cx.nx as f64 * (cx.per_cell as f64).sqrt()),
+                        (mz[1] - mz[0]) / (cx.nz as f64 * (cx.per_cell as f64).sqrt())
+                    )
+                },
+            ));
+        }
+        Ok(())
     }
 
     /// A probe's analytic value: the scene's solution gives the quantity,
