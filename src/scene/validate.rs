@@ -121,6 +121,7 @@ impl Validator<'_> {
         })
     }
 
+    /// An error at the dotted `field`, located in the text (noting a `--set` value).
     fn err(&self, field: &str, message: impl Into<String>) -> Error {
         scene_error(
             self.path,
