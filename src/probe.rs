@@ -126,9 +126,12 @@ impl Tracer {
     }
 }
 
-/// All probe values, and their analytic values at model time `time`.
-pub fn evaluate_all(model: &Model, time: f64) -> (Vec<f64>, Vec<Option<f64>>) {
-    let values = model.probes.iter().map(|p| evaluate(model, p)).collect();
+/// All probe values, and their analytic values at model time `time`; the
+/// free surface is read `surface_dt` after the model's time (the step's
+/// output time, [`crate::model`]: 0 in a viscous scene, `dt` in a
+/// visco-elastic one).
+pub fn evaluate_all(model: &Model, time: f64, surface_dt: f64) -> (Vec<f64>, Vec<Option<f64>>) {
+    let values = model.probes.iter().map(|p| evaluate(model, p, surface_dt)).collect();
     let analytic = model
         .probes
         .iter()
@@ -170,11 +173,12 @@ pub fn unreadable(model: &Model, probe: &Probe) -> Option<String> {
 }
 
 /// One probe's value (NaN where it cannot be read, e.g. a tracer that left
-/// the box: [`unreadable`] says why).
-pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
+/// the box: [`unreadable`] says why), with the free surface `surface_dt`
+/// after the model's time.
+pub fn evaluate(model: &Model, probe: &Probe, surface_dt: f64) -> f64 {
     let mesh = &model.mesh;
     match probe.site {
-        Site::Surface { x0, x1 } => surface_value(model, probe.quantity, x0, x1),
+        Site::Surface { x0, x1 } => surface_value(model, probe.quantity, x0, x1, surface_dt),
         Site::Point { x, z } => point_value(model, probe.quantity, x, z),
         Site::Tracer { index, .. } => {
             let t = &model.tracers[index];
@@ -221,8 +225,8 @@ pub fn evaluate(model: &Model, probe: &Probe) -> f64 {
 }
 
 /// Topography quantities along the free surface (NaN without one).
-fn surface_value(model: &Model, q: Quantity, x0: f64, x1: f64) -> f64 {
-    let h = &model.topography;
+fn surface_value(model: &Model, q: Quantity, x0: f64, x1: f64, surface_dt: f64) -> f64 {
+    let h = &model.topography_after(surface_dt);
     let xs = &model.mesh.xs;
     if h.is_empty() {
         return f64::NAN;

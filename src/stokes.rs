@@ -188,6 +188,87 @@ pub struct StokesSolution {
     pub pressure: Vec<f64>,
 }
 
+impl StokesSolution {
+    /// A solution of zeros for `n_nodes` nodes and `n_elements` elements.
+    pub fn zeros(n_nodes: usize, n_elements: usize) -> Self {
+        StokesSolution {
+            velocity: vec![0.0; 2 * n_nodes],
+            pressure: vec![0.0; n_elements],
+        }
+    }
+
+    /// The state vector `x = [velocity; pressure]` of the nonlinear
+    /// iteration ([`crate::nonlinear`]), written into `out`.
+    pub fn pack_into(&self, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend_from_slice(&self.velocity);
+        out.extend_from_slice(&self.pressure);
+    }
+
+    /// [`StokesSolution::pack_into`] into a new vector.
+    pub fn packed(&self) -> Vec<f64> {
+        let mut x = Vec::with_capacity(self.velocity.len() + self.pressure.len());
+        self.pack_into(&mut x);
+        x
+    }
+
+    /// Sets the solution from a packed state `x = [velocity; pressure]`.
+    pub fn unpack(&mut self, x: &[f64]) {
+        let (v, p) = x.split_at(self.velocity.len());
+        self.velocity.copy_from_slice(v);
+        self.pressure.copy_from_slice(p);
+    }
+
+    /// Sets the solution to the point `x0 + α (x1 − x0)` between two packed
+    /// states (the line search of Picard–Newton).
+    pub fn unpack_between(&mut self, x0: &[f64], x1: &[f64], alpha: f64) {
+        let n = self.velocity.len();
+        for (i, (a, b)) in x0.iter().zip(x1).enumerate() {
+            let x = a + alpha * (b - a);
+            if i < n {
+                self.velocity[i] = x;
+            } else {
+                self.pressure[i - n] = x;
+            }
+        }
+    }
+
+    /// Relative change `|u − u_prev| / |u|` of the velocity from `previous`
+    /// (the absolute change where `u = 0`).
+    pub fn velocity_change(&self, previous: &[f64]) -> f64 {
+        let norm = self.velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let diff = self
+            .velocity
+            .iter()
+            .zip(previous)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        if norm > 0.0 { diff / norm } else { diff }
+    }
+
+    /// Linear extrapolation in time from the previous step's solution,
+    /// `x ← 2 x − x_prev`, with `previous` left holding this step's `x`
+    /// (the next step's second point). Where `previous` is empty (no earlier
+    /// step) or `extrapolate` is false, `previous` just takes `x`.
+    pub fn extrapolate_from(&mut self, previous: &mut StokesSolution, extrapolate: bool) {
+        if !extrapolate || previous.velocity.len() != self.velocity.len() {
+            previous.clone_from(self);
+            return;
+        }
+        for (x, prev) in self
+            .velocity
+            .iter_mut()
+            .zip(&mut previous.velocity)
+            .chain(self.pressure.iter_mut().zip(&mut previous.pressure))
+        {
+            let now = *x;
+            *x = 2.0 * now - *prev;
+            *prev = now;
+        }
+    }
+}
+
 const SKIP: u32 = u32::MAX;
 
 /// The velocity system for one mesh topology and constraint pattern.

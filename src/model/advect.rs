@@ -1,0 +1,270 @@
+//! Phases 7 and 8 of a step: moving everything to `t + dt` (RK2 advection
+//! of particles and tracers, the walls, the free surface) and the particle
+//! population (relocation, population control, integration weights).
+
+use std::time::Instant;
+
+use super::Model;
+use crate::boundary::{Boundary, Side, SideCondition};
+use crate::error::{Phase, Result};
+use crate::mesh::Mesh;
+use crate::swarm::PopulationReport;
+use crate::timing::Stage;
+
+/// Largest element aspect ratio a moving wall may make before the run stops
+/// (without it a wall closing the box would shrink the Courant step forever).
+pub const MAX_ASPECT_RATIO: f64 = 1e3;
+
+impl Model {
+    /// Phase 7: the free surface, the particles, the tracers and the walls
+    /// to `t + dt` (paper §4.2: boundary nodes move with the same scheme as
+    /// the particles).
+    pub(super) fn advect(&mut self, dt: f64) -> Result<()> {
+        let start = Instant::now();
+        self.advance_topography(dt);
+        let mid = self.midpoint_velocity(dt);
+        self.move_points(dt, mid.as_deref())?;
+        self.stage_times.add_since(Stage::Advection, start);
+        Ok(())
+    }
+
+    /// Phase 8: particles to their new elements (those that left through
+    /// open sides removed), the population kept within its limits, and the
+    /// integration weights of the new layout (paper eq. 19).
+    pub(super) fn control_population(&mut self) -> Result<PopulationReport> {
+        let start = Instant::now();
+        let left = self.swarm.relocate(&self.mesh);
+        let mut population = self.swarm.control_population(&self.mesh, self.particles.population);
+        population.left_domain = left;
+        self.swarm.compute_weights(&self.mesh);
+        self.stage_times.add_since(Stage::Population, start);
+        if self.swarm.is_empty() {
+            return Err(self.run_error(Phase::Population, "every particle has left the box".into()));
+        }
+        Ok(population)
+    }
+
+    /// The free surface's displacement after `dt` more of the current
+    /// velocity, `h + v_z dt` at each top node (empty without a free
+    /// surface): where the step's advection takes it.
+    pub fn topography_after(&self, dt: f64) -> Vec<f64> {
+        let nz = self.mesh.nz;
+        self.topography
+            .iter()
+            .enumerate()
+            .map(|(i, h)| h + self.solution.velocity[2 * self.mesh.node(i, nz) + 1] * dt)
+            .collect()
+    }
+
+    /// Integrates the free surface's displacement over the step, `h += v_z Δt`.
+    fn advance_topography(&mut self, dt: f64) {
+        if self.topography.is_empty() {
+            return;
+        }
+        let nz = self.mesh.nz;
+        for (i, h) in self.topography.iter_mut().enumerate() {
+            let node = self.mesh.node(i, nz);
+            *h += self.solution.velocity[2 * node + 1] * dt;
+        }
+    }
+
+    /// The velocity field at the middle of the step, `t + dt/2`, for the
+    /// second stage of the RK2 advection, extrapolated linearly in time
+    /// from this step's solve `u_n` (at `t_n`) and the previous one's
+    /// `u_{n−1}` (at `t_{n−1}`):
+    ///
+    /// ```text
+    ///   u(t_n + dt/2) ≈ u_n + (dt/2) (u_n − u_{n−1}) / (t_n − t_{n−1})
+    /// ```
+    ///
+    /// Why: the flow is the Stokes solution of the configuration, so the
+    /// particles obey `ẋ = u(x, t)` with `u` changing as they move. The
+    /// midpoint rule `x_{n+1} = x_n + dt u(x_n + dt/2 u_n(x_n), t_n + dt/2)`
+    /// is second order only if its second stage sees the field at
+    /// `t_n + dt/2` to `O(dt²)`; the frozen field `u_n` misses it by
+    /// `(dt/2) ∂u/∂t`, a local error `O(dt²)` and a first-order scheme (the
+    /// buoyancy is explicit). For a growing mode `u ∝ e^{λt}` the frozen
+    /// field gives the growth `1 + λdt` per step, a growth rate short by
+    /// `λdt/2`, so the Rayleigh–Taylor peak came late by an amount ∝ dt
+    /// (3.9 % at 64², 1.9 % at a quarter of the step); the extrapolated field
+    /// gives `1 + λdt + (λdt)²/2`, the exponential to `O(dt³)` (0.8 %, the
+    /// rest is the mesh's). The nodes move with the walls, so on a moving
+    /// mesh the extrapolation follows the nodes, as the mid-step mesh does.
+    ///
+    /// For a decaying mode the pair of steps is Adams–Bashforth 2, stable
+    /// for `|λ| dt < 1` where the frozen field is for `< 2`; that is why it
+    /// is left out where relaxation is fast and the step is chosen for it
+    /// (free surface, stabilisation), and where the velocity is not the
+    /// instantaneous viscous solution (elasticity: the step's mean; yield:
+    /// an iterate). It is also `None` (the frozen field) on the first
+    /// step, across a wall's `until` event, and after a material change.
+    /// Records this step's field for the next step.
+    fn midpoint_velocity(&mut self, dt: f64) -> Option<Vec<f64>> {
+        let eligible = self.elastic.is_none()
+            && !self.terms.plastic
+            && self.time_control.stabilization <= 0.0
+            && self.topography.is_empty();
+        if !eligible {
+            self.velocity_history = None;
+            return None;
+        }
+        let velocity = &self.solution.velocity;
+        let (mid, mut kept) = match self.velocity_history.take() {
+            Some((t_prev, prev))
+                if t_prev < self.time
+                    && prev.len() == velocity.len()
+                    && self.boundary.next_event(t_prev).is_none_or(|ev| ev > self.time) =>
+            {
+                let f = 0.5 * dt / (self.time - t_prev);
+                let mid = velocity.iter().zip(&prev).map(|(v, p)| v + f * (v - p)).collect();
+                (Some(mid), prev)
+            }
+            Some((_, prev)) => (None, prev),
+            None => (None, Vec::new()),
+        };
+        // This step's field, kept in the last one's buffer.
+        kept.clear();
+        kept.extend_from_slice(velocity);
+        self.velocity_history = Some((self.time, kept));
+        mid
+    }
+
+    /// Stores the spin of the current solution on the particles.
+    pub(super) fn store_spin(&mut self) {
+        use rayon::prelude::*;
+        let (mesh, vel) = (&self.mesh, &self.solution.velocity);
+        let s = &mut self.swarm;
+        let (element, xi, eta) = (&s.element, &s.xi, &s.eta);
+        s.history.spin.par_iter_mut().enumerate().for_each(|(p, w)| {
+            let loc = crate::mesh::Location {
+                element: element[p] as usize,
+                xi: xi[p],
+                eta: eta[p],
+            };
+            *w = crate::rheology::strain_rate(mesh.velocity_gradient(vel, loc)).3;
+        });
+    }
+
+    /// The box after `dt` of wall motion at the current wall velocities.
+    fn moved_box(&self, dt: f64) -> ([f64; 2], [f64; 2]) {
+        let t = self.time;
+        let b = &self.boundary;
+        let [x0, x1] = self.mesh.x_range();
+        let [z0, z1] = self.mesh.z_range();
+        (
+            [
+                x0 + dt * b.wall_velocity(Side::Left, t),
+                x1 + dt * b.wall_velocity(Side::Right, t),
+            ],
+            [
+                z0 + dt * b.wall_velocity(Side::Bottom, t),
+                z1 + dt * b.wall_velocity(Side::Top, t),
+            ],
+        )
+    }
+
+    /// RK2 (midpoint) advection of particles and tracers, with the mesh
+    /// moving with its walls: the first stage uses the solve's nodal
+    /// velocity, the second `mid_velocity` (the field extrapolated to
+    /// `t + dt/2`, [`Model::midpoint_velocity`]) or, without it, the same
+    /// frozen field. The midpoint velocity is interpolated on the mesh at
+    /// `t + dt/2`, so a particle on a moving wall moves exactly with it
+    /// (paper §4.2).
+    fn move_points(&mut self, dt: f64, mid_velocity: Option<&[f64]>) -> Result<()> {
+        use rayon::prelude::*;
+        let moving = self.boundary.moves();
+        let (nx, nz) = self.moved_box(dt);
+        if nx[1] <= nx[0] || nz[1] <= nz[0] {
+            return Err(self.run_error(Phase::Advection, "the moving walls have closed the box".into()));
+        }
+        let mut mid_mesh = self.mesh.clone();
+        let (mx, mz) = self.moved_box(0.5 * dt);
+        if moving {
+            mid_mesh.set_box(mx, mz);
+        }
+        let mut new_mesh = self.mesh.clone();
+        if moving {
+            new_mesh.set_box(nx, nz);
+        }
+        let aspect = new_mesh.max_aspect_ratio();
+        if aspect > MAX_ASPECT_RATIO {
+            return Err(self.run_error(
+                Phase::Advection,
+                format!(
+                    "the moving walls have squeezed the elements to an aspect ratio of {aspect:.0} (limit {MAX_ASPECT_RATIO:.0}): the mesh is degenerate"
+                ),
+            ));
+        }
+        let vel = &self.solution.velocity;
+        let vel_mid = mid_velocity.unwrap_or(vel);
+        let mesh = &self.mesh;
+        let clamp = Clamp::new(&self.boundary, &new_mesh);
+        let advect_point = |x: f64, z: f64| -> (f64, f64) {
+            let v1 = mesh.interpolate_vector(vel, mesh.locate_clamped(x, z));
+            let xm = x + 0.5 * dt * v1.0;
+            let zm = z + 0.5 * dt * v1.1;
+            let v2 = mid_mesh.interpolate_vector(vel_mid, mid_mesh.locate_clamped(xm, zm));
+            clamp.apply(x + dt * v2.0, z + dt * v2.1)
+        };
+        self.swarm
+            .x
+            .par_iter_mut()
+            .zip(self.swarm.z.par_iter_mut())
+            .for_each(|(x, z)| {
+                let (a, b) = advect_point(*x, *z);
+                *x = a;
+                *z = b;
+            });
+        for t in self.tracers.iter_mut().filter(|t| t.inside) {
+            let (a, b) = advect_point(t.x, t.z);
+            t.x = new_mesh.wrap_x(a);
+            t.z = b;
+            t.inside = new_mesh.contains(t.x, t.z);
+        }
+        if let Some(p) = self
+            .swarm
+            .x
+            .iter()
+            .zip(&self.swarm.z)
+            .position(|(x, z)| !x.is_finite() || !z.is_finite())
+        {
+            return Err(self.run_error(Phase::Advection, format!("particle {p} moved to a non-finite position")));
+        }
+        self.mesh = new_mesh;
+        Ok(())
+    }
+}
+
+/// Clamps advected points back through closed walls (open sides let them out).
+struct Clamp {
+    x: [Option<f64>; 2],
+    z: [Option<f64>; 2],
+}
+
+impl Clamp {
+    fn new(b: &Boundary, mesh: &Mesh) -> Self {
+        let closed = |c: SideCondition| !c.lets_material_through();
+        let [x0, x1] = mesh.x_range();
+        let [z0, z1] = mesh.z_range();
+        Clamp {
+            x: [closed(b.left).then_some(x0), closed(b.right).then_some(x1)],
+            z: [closed(b.bottom).then_some(z0), closed(b.top).then_some(z1)],
+        }
+    }
+    #[inline]
+    fn apply(&self, mut x: f64, mut z: f64) -> (f64, f64) {
+        if let Some(l) = self.x[0] {
+            x = x.max(l);
+        }
+        if let Some(r) = self.x[1] {
+            x = x.min(r);
+        }
+        if let Some(b) = self.z[0] {
+            z = z.max(b);
+        }
+        if let Some(t) = self.z[1] {
+            z = z.min(t);
+        }
+        (x, z)
+    }
+}

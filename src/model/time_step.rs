@@ -1,0 +1,223 @@
+//! The time step and the constitutive interval.
+//!
+//! With the 2003 smoothing the solve's constitutive interval is `dt_e` and
+//! does not depend on the step, so `dt` is chosen after the solve from its
+//! speed (Courant). Where the solve needs the step first (elasticity
+//! without smoothing, `dt_e = dt`; the free surface and its stabilisation,
+//! which anticipate the step), it is chosen before the solve from the last
+//! solve's speed, checked against the Courant limit of the speed the solve
+//! gives, and the solve redone with the shorter step when it exceeds that by
+//! more than [`COURANT_TOLERANCE`].
+
+use super::Model;
+use crate::error::{Phase, Result};
+use crate::rheology::MaterialTable;
+
+/// How far a step chosen before its solve may exceed the Courant limit of
+/// the speed that solve gives before the solve is redone with the shorter
+/// step (10 %: the Courant number itself is a safety factor, and a step
+/// after which the flow speeds up by a few per cent need not be redone).
+pub const COURANT_TOLERANCE: f64 = 0.1;
+
+/// Most solves of one step redone for the Courant limit ([`COURANT_TOLERANCE`]).
+pub const MAX_REDOS: usize = 4;
+
+/// How a step's solve is set up ([`Model::plan_step`]).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct StepPlan {
+    /// The step the solve anticipates, where it needs one first (None: the
+    /// step is chosen after the solve).
+    pub dt_before: Option<f64>,
+    /// Whether the free-surface stabilisation (or the free surface's own
+    /// weight over the step) is on.
+    pub stabilized: bool,
+    /// Solves discarded for the step length so far ([`crate::model::StepReport::redone`]).
+    pub redone: usize,
+}
+
+impl Model {
+    /// Phase 1: the constitutive interval. Decides whether the solve needs
+    /// the step first and, if so, chooses it from the last solve's speed;
+    /// where no speed is known (the first step, or a flow that was at rest),
+    /// from a first solve without the dt-dependent terms (no stabilisation;
+    /// the elastic interval at the longest step the caps allow), which only
+    /// estimates the speed. The history rotation uses the spin of the
+    /// previous solve; the first step of a scene with a stress history has
+    /// none, so it is predicted with one extra solve.
+    pub(super) fn plan_step(&mut self) -> Result<StepPlan> {
+        let stabilized = self.time_control.stabilization > 0.0 || !self.topography.is_empty();
+        let needs_dt_before = match &self.elastic {
+            Some(e) if e.needs_dt_before_solve() => true,
+            _ => stabilized,
+        };
+        let mut plan = StepPlan {
+            dt_before: None,
+            stabilized,
+            redone: 0,
+        };
+        let mut spin_pending = self.step_count == 0 && self.swarm.history.has_stress();
+        if needs_dt_before {
+            plan.dt_before = Some(if self.last_max_speed > 0.0 {
+                self.choose_dt(self.last_max_speed)?
+            } else {
+                self.estimate_step(&mut plan, &mut spin_pending)?
+            });
+        }
+        if spin_pending {
+            self.set_step_terms(&plan);
+            self.solve()?;
+            self.store_spin();
+        }
+        Ok(plan)
+    }
+
+    /// The step from a speed-estimating solve ([`Model::plan_step`]).
+    fn estimate_step(&mut self, plan: &mut StepPlan, spin_pending: &mut bool) -> Result<f64> {
+        let cap = self.choose_dt(0.0).unwrap_or(f64::INFINITY);
+        let longest = cap.min(self.elastic.map_or(f64::INFINITY, |e| e.dt_e));
+        self.set_step_terms(&StepPlan {
+            dt_before: Some(longest),
+            stabilized: false,
+            redone: 0,
+        });
+        let before = self.solution.clone();
+        let estimate = self.solve();
+        if estimate.is_err() {
+            self.solution = before;
+        }
+        if estimate.is_ok() && *spin_pending {
+            self.store_spin();
+            *spin_pending = false;
+        }
+        plan.redone += 1;
+        match estimate {
+            Ok(_) => self.choose_dt(self.max_speed()),
+            // A floating box (free surface over an open base) has a
+            // rigid vertical mode that only the surface's weight over
+            // the step resists: without it the system is singular.
+            // Then the step starts at the longest the caps allow, and
+            // the Courant check after the solve shortens it.
+            Err(_) if cap.is_finite() => Ok(cap),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Phase 2: the step-dependent terms of the solve: the stabilisation's
+    /// anticipated step and the material table for the constitutive
+    /// interval (`dt_e` with smoothing, else the planned step).
+    pub(super) fn set_step_terms(&mut self, plan: &StepPlan) {
+        let elastic = self.elastic;
+        self.stabilization_dt = if plan.stabilized {
+            plan.dt_before.unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        let interval = elastic.map_or(0.0, |e| e.interval(plan.dt_before.unwrap_or(e.dt_e)));
+        self.table = MaterialTable::for_step(&self.materials, elastic.as_ref(), interval);
+    }
+
+    /// The nonlinear loop's first iterate: with yield, the solution
+    /// extrapolated linearly in time, `2 x_n − x_{n−1}` (measured on the
+    /// subduction scene: 4.86 → 4.31 Picard iterations per step on average
+    /// over 30 steps), except after a speed-estimating solve, which replaced
+    /// `x_n`.
+    pub(super) fn initial_guess(&mut self, plan: &StepPlan) {
+        if self.terms.plastic {
+            self.solution
+                .extrapolate_from(&mut self.previous_solution, plan.redone == 0);
+        }
+    }
+
+    /// After a solve: whether it must be redone with a shorter step. A step
+    /// chosen before the solve is checked against the Courant limit of the
+    /// speed the solve gives; the stabilisation and the elastic interval
+    /// depend on the step, so it cannot just be shortened. Up to
+    /// [`MAX_REDOS`] times, when it exceeds that limit by more than
+    /// [`COURANT_TOLERANCE`], the plan takes the shorter step.
+    pub(super) fn redo_for_courant(&mut self, plan: &mut StepPlan, max_speed: f64) -> Result<bool> {
+        if let Some(dt) = plan.dt_before
+            && plan.redone < MAX_REDOS
+            && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed)
+        {
+            plan.dt_before = Some(self.choose_dt(max_speed)?);
+            plan.redone += 1;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    /// Phase 4: the step taken, and the speed kept for the next step's plan.
+    ///
+    /// Where the redos did not bring a planned step within the Courant limit
+    /// (a floating box's rigid mode moves `v dt ≈` its isostatic offset
+    /// whatever the step, so shortening the step speeds it up), the shorter
+    /// step is taken with this solve: its stabilisation and surface weight
+    /// anticipated the longer step, so they damp more than needed (stable).
+    /// An elastic interval cannot be shortened after the solve (the stress
+    /// is the stress after it), so there the step stays.
+    pub(super) fn step_length(&mut self, plan: &StepPlan, max_speed: f64) -> Result<f64> {
+        self.last_max_speed = max_speed;
+        match plan.dt_before {
+            Some(dt)
+                if !self.elastic.is_some_and(|e| e.needs_dt_before_solve())
+                    && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed) =>
+            {
+                self.choose_dt(max_speed)
+            }
+            Some(dt) => Ok(dt),
+            None => self.choose_dt(max_speed),
+        }
+    }
+
+    /// Largest nodal speed of the current solution.
+    pub fn max_speed(&self) -> f64 {
+        self.solution
+            .velocity
+            .chunks_exact(2)
+            // hypot: `sqrt(vx² + vz²)` overflows to infinity above 1.3e154.
+            .map(|v| v[0].hypot(v[1]))
+            .fold(0.0, f64::max)
+    }
+
+    /// The Courant limit `courant · h_min / v_max` (infinite at rest).
+    pub fn courant_limit(&self, v_max: f64) -> f64 {
+        if v_max > 0.0 {
+            self.time_control.courant * self.mesh.min_spacing() / v_max
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The step the time control allows after the current solve.
+    pub fn choose_dt(&self, v_max: f64) -> Result<f64> {
+        let tc = &self.time_control;
+        let mut dt = self.courant_limit(v_max);
+        if let Some(cap) = tc.dt_max {
+            dt = dt.min(cap);
+        }
+        if let Some(e) = &self.elastic {
+            dt = dt.min(e.dt_e);
+        }
+        if let Some(ev) = self.boundary.next_event(self.time) {
+            // Land on the time a wall stops, so no step straddles it.
+            dt = dt.min(ev - self.time);
+        }
+        if let Some(end) = tc.end {
+            // Land on the end time without a sliver of a last step: split
+            // what is left into two equal steps when it is under two steps.
+            let left = end - self.time;
+            if left > 0.0 && dt >= left * (1.0 - 1e-9) {
+                dt = left;
+            } else if left > 0.0 && dt > 0.5 * left {
+                dt = 0.5 * left;
+            }
+        }
+        if !dt.is_finite() || dt <= 0.0 {
+            return Err(self.run_error(
+                Phase::Advection,
+                "the velocity is zero and the scene sets no time.dt_max, so no time step can be chosen".into(),
+            ));
+        }
+        Ok(dt)
+    }
+}
