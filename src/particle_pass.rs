@@ -120,10 +120,15 @@ pub fn gather_coefficients(
     coeffs.density.resize(n_el, 0.0);
     coeffs.uniform_stress.resize(n_el, UniformStress::default());
     let hist = &swarm.history;
-    let stress = hist.has_stress();
-    let pressure = hist.has_pressure();
-    let h = table.interval;
-    let uniform_rule = (stress || pressure) && !hist.has_plastic();
+    let pass = Pass {
+        swarm,
+        table,
+        gravity,
+        yield_scale,
+        stress: hist.has_stress(),
+        pressure: hist.has_pressure(),
+        uniform_rule: (hist.has_stress() || hist.has_pressure()) && !hist.has_plastic(),
+    };
     let ElementCoefficients {
         viscosity_moments,
         force,
@@ -140,143 +145,211 @@ pub fn gather_coefficients(
         .zip(density.par_iter_mut().zip(uniform_stress.par_iter_mut()))
         .enumerate()
         .for_each(|(e, (((m, f), (c, s)), (rho, us)))| {
-            let (hx, hz) = mesh.element_size(e);
-            let particles = swarm.cell_start[e]..swarm.cell_start[e + 1];
-            // The uniform-stress sums are needed only where particles with
-            // and without memory share the element (most elements hold one
-            // material): a scan of the materials decides it.
-            let memory = |p: usize| {
-                let mat = swarm.material[p] as usize;
-                (stress && table.history_factor[mat] != 0.0) || (pressure && table.pressure_factor[mat] != 0.0)
+            let size = mesh.element_size(e);
+            let sums = pass.element_sums(e, size);
+            *rho = sums.density();
+            (*m, *f, (*c, *s), *us) = sums.coefficients(size);
+        });
+}
+
+/// What the particle pass reads, shared by every element.
+struct Pass<'a> {
+    swarm: &'a Swarm,
+    table: &'a MaterialTable,
+    gravity: [f64; 2],
+    yield_scale: &'a [f64],
+    /// The swarm carries a stress / a pressure history.
+    stress: bool,
+    pressure: bool,
+    /// Mixed elements may take the uniform-stress share (memory, no yield).
+    uniform_rule: bool,
+}
+
+/// One element's particle sums ([`gather_coefficients`]).
+#[derive(Default)]
+struct ElementSums {
+    /// Whether particles with and without memory share the element (then the
+    /// uniform-stress sums are kept too).
+    mixed: bool,
+    // Arithmetic sums: viscosity moments, body plus history force, the
+    // history force alone (mixed elements), Σw, Σwξ, Σwq, Σwρ.
+    moments: [f64; 6],
+    force: [f64; 8],
+    history_force: [f64; 8],
+    weight: f64,
+    bulk_viscosity: f64,
+    pressure_history: f64,
+    density: f64,
+    // Uniform-stress sums: geometric moments Σw{1, ξ, η, …}, Σ w/η,
+    // Σ w χ/η, Σ w q/η, Σ w/ξ; weight and Σ w η with and without memory.
+    geometric: [f64; 6],
+    w_eta: f64,
+    chi_eta: [f64; 2],
+    q_eta: f64,
+    w_xi: f64,
+    memory: (f64, f64),
+    other: (f64, f64),
+}
+
+impl Pass<'_> {
+    /// Whether particle `p`'s material has memory in this step.
+    #[inline]
+    fn memory(&self, p: usize) -> bool {
+        let mat = self.swarm.material[p] as usize;
+        (self.stress && self.table.history_factor[mat] != 0.0)
+            || (self.pressure && self.table.pressure_factor[mat] != 0.0)
+    }
+
+    /// The sums of element `e` (of size `(hx, hz)`) over its particles.
+    fn element_sums(&self, e: usize, (hx, hz): (f64, f64)) -> ElementSums {
+        let (swarm, table, hist) = (self.swarm, self.table, &self.swarm.history);
+        let particles = swarm.cell_start[e]..swarm.cell_start[e + 1];
+        // The uniform-stress sums are needed only where particles with and
+        // without memory share the element (most elements hold one
+        // material): a scan of the materials decides it.
+        let mixed = self.uniform_rule && {
+            let first = particles.clone().next().map(|p| self.memory(p));
+            particles.clone().any(|p| Some(self.memory(p)) != first)
+        };
+        let mut t = ElementSums {
+            mixed,
+            ..ElementSums::default()
+        };
+        for p in particles {
+            let mat = swarm.material[p] as usize;
+            let w = swarm.weight[p];
+            let (xi, eta) = (swarm.xi[p], swarm.eta[p]);
+            let lambda = if self.yield_scale.is_empty() {
+                1.0
+            } else {
+                self.yield_scale[p]
             };
-            let mixed = uniform_rule && {
-                let first = particles.clone().next().map(memory);
-                particles.clone().any(|p| Some(memory(p)) != first)
-            };
-            // Arithmetic sums: viscosity moments, body plus history force
-            // (`fh`: the history force alone, mixed elements), Σwξ, Σwq.
-            let mut mm = [0.0; 6];
-            let mut ff = [0.0; 8];
-            let mut fh = [0.0; 8];
-            let (mut wsum, mut xisum, mut qsum, mut rsum) = (0.0, 0.0, 0.0, 0.0);
-            // Uniform-stress sums: geometric moments Σw{1, ξ, η, …}, Σ w/η,
-            // Σ w χ/η, Σ w q/η, Σ w/ξ; viscosity sums with and without memory.
-            let mut gm = [0.0; 6];
-            let (mut w_eta, mut chi_eta, mut q_eta, mut w_xi) = (0.0, [0.0; 2], 0.0, 0.0);
-            let (mut mem_w, mut mem_we, mut oth_w, mut oth_we) = (0.0, 0.0, 0.0, 0.0);
-            for p in particles {
-                let mat = swarm.material[p] as usize;
-                let w = swarm.weight[p];
-                let (xi, eta) = (swarm.xi[p], swarm.eta[p]);
-                let lambda = if yield_scale.is_empty() { 1.0 } else { yield_scale[p] };
-                let visc = lambda * table.viscosity[mat];
-                // (w λ) η_eff, the arithmetic rule's rounding as before.
-                add_viscosity_moments(&mut mm, w * lambda * table.viscosity[mat], xi, eta);
-                let wr = w * table.density[mat];
-                rsum += wr;
-                if wr != 0.0 {
-                    let n = shape(xi, eta);
-                    for a in 0..4 {
-                        ff[2 * a] += wr * n[a] * gravity[0];
-                        ff[2 * a + 1] += wr * n[a] * gravity[1];
-                    }
-                }
-                let a_hist = if stress {
-                    lambda * table.history_factor[mat]
-                } else {
-                    0.0
-                };
-                let b_hist = if pressure { table.pressure_factor[mat] } else { 0.0 };
-                if a_hist != 0.0 {
-                    let (rxx, rxz) = rotate_history(hist.tau_xx[p], hist.tau_xz[p], hist.spin[p], h);
-                    let (cxx, cxz) = (w * a_hist * rxx, w * a_hist * rxz);
-                    for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
-                        let dx = xa * (1.0 + ea * eta) / (2.0 * hx);
-                        let dz = ea * (1.0 + xa * xi) / (2.0 * hz);
-                        ff[2 * a] -= cxx * dx + cxz * dz;
-                        ff[2 * a + 1] -= cxz * dx - cxx * dz;
-                        if mixed {
-                            fh[2 * a] -= cxx * dx + cxz * dz;
-                            fh[2 * a + 1] -= cxz * dx - cxx * dz;
-                        }
-                    }
-                    if mixed {
-                        chi_eta[0] += cxx / visc;
-                        chi_eta[1] += cxz / visc;
-                    }
-                }
-                let xi_eff = table.bulk_viscosity[mat];
-                wsum += w;
-                xisum += w * xi_eff;
-                if pressure {
-                    let q = w * b_hist * hist.pressure[p];
-                    qsum += q;
-                    if mixed {
-                        q_eta += q / visc;
-                    }
-                }
-                if mixed {
-                    add_viscosity_moments(&mut gm, w, xi, eta);
-                    w_eta += w / visc;
-                    w_xi += w / xi_eff;
-                    if a_hist != 0.0 || b_hist != 0.0 {
-                        mem_w += w;
-                        mem_we += w * visc;
-                    } else {
-                        oth_w += w;
-                        oth_we += w * visc;
-                    }
+            let visc = lambda * table.viscosity[mat];
+            // (w λ) η_eff, the arithmetic rule's rounding as before.
+            add_viscosity_moments(&mut t.moments, w * lambda * table.viscosity[mat], xi, eta);
+            let wr = w * table.density[mat];
+            t.density += wr;
+            if wr != 0.0 {
+                let n = shape(xi, eta);
+                for (a, na) in n.iter().enumerate() {
+                    t.force[2 * a] += wr * na * self.gravity[0];
+                    t.force[2 * a + 1] += wr * na * self.gravity[1];
                 }
             }
-            *rho = if wsum > 0.0 { rsum / wsum } else { 0.0 };
-            let theta = if mixed && mem_w > 0.0 && oth_w > 0.0 && w_eta.is_finite() && w_eta > 0.0 {
-                uniform_stress_share((mem_we / mem_w) / (oth_we / oth_w))
+            let a_hist = if self.stress {
+                lambda * table.history_factor[mat]
             } else {
                 0.0
             };
-            // Compliance 1/ξ_e; 0 (incompressible) when any particle is.
-            let compressible = wsum > 0.0 && xisum.is_finite() && xisum > 0.0;
-            if theta == 0.0 {
-                *us = UniformStress::default();
-                *m = mm;
-                *f = ff;
-                (*c, *s) = if compressible {
-                    (wsum / xisum, qsum / xisum)
+            let b_hist = if self.pressure { table.pressure_factor[mat] } else { 0.0 };
+            if a_hist != 0.0 {
+                let (rxx, rxz) = rotate_history(hist.tau_xx[p], hist.tau_xz[p], hist.spin[p], table.interval);
+                let (cxx, cxz) = (w * a_hist * rxx, w * a_hist * rxz);
+                for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+                    let dx = xa * (1.0 + ea * eta) / (2.0 * hx);
+                    let dz = ea * (1.0 + xa * xi) / (2.0 * hz);
+                    t.force[2 * a] -= cxx * dx + cxz * dz;
+                    t.force[2 * a + 1] -= cxz * dx - cxx * dz;
+                    if mixed {
+                        t.history_force[2 * a] -= cxx * dx + cxz * dz;
+                        t.history_force[2 * a + 1] -= cxz * dx - cxx * dz;
+                    }
+                }
+                if mixed {
+                    t.chi_eta[0] += cxx / visc;
+                    t.chi_eta[1] += cxz / visc;
+                }
+            }
+            let xi_eff = table.bulk_viscosity[mat];
+            t.weight += w;
+            t.bulk_viscosity += w * xi_eff;
+            if self.pressure {
+                let q = w * b_hist * hist.pressure[p];
+                t.pressure_history += q;
+                if mixed {
+                    t.q_eta += q / visc;
+                }
+            }
+            if mixed {
+                add_viscosity_moments(&mut t.geometric, w, xi, eta);
+                t.w_eta += w / visc;
+                t.w_xi += w / xi_eff;
+                let side = if a_hist != 0.0 || b_hist != 0.0 {
+                    &mut t.memory
                 } else {
-                    (0.0, 0.0)
+                    &mut t.other
                 };
-                return;
+                side.0 += w;
+                side.1 += w * visc;
             }
-            let eta_h = wsum / w_eta;
-            let chi = [chi_eta[0] / w_eta, chi_eta[1] / w_eta];
-            let q_e = q_eta / w_eta;
-            *m = std::array::from_fn(|k| theta * eta_h * gm[k] + (1.0 - theta) * mm[k]);
-            // The uniform χ_e's force −Σ_p w_p Bᵀ(x_p) χ_e, with
-            // Σ_p w_p ∂N_a/∂x = ξ_a (Σw + η_a Σwη)/(2h_x), Σ_p w_p ∂N_a/∂z = η_a (Σw + ξ_a Σwξ)/(2h_z).
-            let (sw, sxi, seta) = (gm[0], gm[1], gm[2]);
-            for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
-                let dx = xa * (sw + ea * seta) / (2.0 * hx);
-                let dz = ea * (sw + xa * sxi) / (2.0 * hz);
-                ff[2 * a] -= theta * (fh[2 * a] + chi[0] * dx + chi[1] * dz);
-                ff[2 * a + 1] -= theta * (fh[2 * a + 1] + chi[1] * dx - chi[0] * dz);
-            }
-            *f = ff;
-            // Bulk: p_e = −ξ_b ḋ_e + q_b with ξ_b, q_b the θ-blend of the
-            // uniform (ξ_H = Σw/Σ(w/ξ), q_e) and arithmetic (ξ̄, q̄) laws.
-            (*c, *s) = if compressible {
-                let xi_b = theta * wsum / w_xi + (1.0 - theta) * xisum / wsum;
-                let q_b = theta * q_e + (1.0 - theta) * qsum / wsum;
-                (1.0 / xi_b, q_b / xi_b)
+        }
+        t
+    }
+}
+
+impl ElementSums {
+    /// The element's mean density.
+    fn density(&self) -> f64 {
+        if self.weight > 0.0 {
+            self.density / self.weight
+        } else {
+            0.0
+        }
+    }
+
+    /// The element's coefficients from its sums: viscosity moments, force,
+    /// bulk compliance and source, and the uniform-stress state.
+    fn coefficients(&self, (hx, hz): (f64, f64)) -> ([f64; 6], [f64; 8], (f64, f64), UniformStress) {
+        let (wsum, xisum, qsum) = (self.weight, self.bulk_viscosity, self.pressure_history);
+        let ((mem_w, mem_we), (oth_w, oth_we)) = (self.memory, self.other);
+        let theta = if self.mixed && mem_w > 0.0 && oth_w > 0.0 && self.w_eta.is_finite() && self.w_eta > 0.0 {
+            uniform_stress_share((mem_we / mem_w) / (oth_we / oth_w))
+        } else {
+            0.0
+        };
+        // Compliance 1/ξ_e; 0 (incompressible) when any particle is.
+        let compressible = wsum > 0.0 && xisum.is_finite() && xisum > 0.0;
+        if theta == 0.0 {
+            let bulk = if compressible {
+                (wsum / xisum, qsum / xisum)
             } else {
                 (0.0, 0.0)
             };
-            *us = UniformStress {
-                viscosity: eta_h,
-                history: chi,
-                share: theta,
-                uniform_pressure: compressible,
-            };
-        });
+            return (self.moments, self.force, bulk, UniformStress::default());
+        }
+        let w_eta = self.w_eta;
+        let eta_h = wsum / w_eta;
+        let chi = [self.chi_eta[0] / w_eta, self.chi_eta[1] / w_eta];
+        let q_e = self.q_eta / w_eta;
+        let (gm, mm) = (&self.geometric, &self.moments);
+        let moments = std::array::from_fn(|k| theta * eta_h * gm[k] + (1.0 - theta) * mm[k]);
+        // The uniform χ_e's force −Σ_p w_p Bᵀ(x_p) χ_e, with
+        // Σ_p w_p ∂N_a/∂x = ξ_a (Σw + η_a Σwη)/(2h_x), Σ_p w_p ∂N_a/∂z = η_a (Σw + ξ_a Σwξ)/(2h_z).
+        let (sw, sxi, seta) = (gm[0], gm[1], gm[2]);
+        let (mut force, fh) = (self.force, &self.history_force);
+        for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+            let dx = xa * (sw + ea * seta) / (2.0 * hx);
+            let dz = ea * (sw + xa * sxi) / (2.0 * hz);
+            force[2 * a] -= theta * (fh[2 * a] + chi[0] * dx + chi[1] * dz);
+            force[2 * a + 1] -= theta * (fh[2 * a + 1] + chi[1] * dx - chi[0] * dz);
+        }
+        // Bulk: p_e = −ξ_b ḋ_e + q_b with ξ_b, q_b the θ-blend of the
+        // uniform (ξ_H = Σw/Σ(w/ξ), q_e) and arithmetic (ξ̄, q̄) laws.
+        let bulk = if compressible {
+            let xi_b = theta * wsum / self.w_xi + (1.0 - theta) * xisum / wsum;
+            let q_b = theta * q_e + (1.0 - theta) * qsum / wsum;
+            (1.0 / xi_b, q_b / xi_b)
+        } else {
+            (0.0, 0.0)
+        };
+        let uniform = UniformStress {
+            viscosity: eta_h,
+            history: chi,
+            share: theta,
+            uniform_pressure: compressible,
+        };
+        (moments, force, bulk, uniform)
+    }
 }
 
 /// The uniform-stress share `θ` of a mixed element's law for the ratio

@@ -198,37 +198,8 @@ impl Model {
             elastic,
             nonlinear,
         } = spec;
-        let mut swarm = Swarm::regular(&mesh, particles.population.target, particles.jitter, particles.seed);
-        for p in 0..swarm.len() {
-            swarm.material[p] = material_at(&regions, swarm.x[p], swarm.z[p]).unwrap_or(u16::MAX);
-        }
-        if let Some(p) = swarm.material.iter().position(|&m| m == u16::MAX) {
-            return Err(Error::Scene {
-                location: crate::error::SceneLocation {
-                    file: Default::default(),
-                    line: None,
-                    column: None,
-                    field: Some("geometry".into()),
-                },
-                message: format!(
-                    "no geometry region covers the point ({:.4e}, {:.4e}): every particle needs a material (start with shape = \"everywhere\")",
-                    swarm.x[p], swarm.z[p]
-                ),
-            });
-        }
-        swarm.compute_weights(&mesh);
         let terms = Terms::from_materials(&materials);
-        swarm.enable_history(terms.elastic, terms.bulk_elastic, terms.plastic);
-        if terms.elastic {
-            for p in 0..swarm.len() {
-                if let Some(r) = regions.iter().rev().find(|r| r.shape.contains(swarm.x[p], swarm.z[p]))
-                    && let Some([txx, txz]) = r.initial_stress
-                {
-                    let h = &mut swarm.history;
-                    (h.tau_xx[p], h.tau_xz[p]) = (txx, txz);
-                }
-            }
-        }
+        let swarm = lay_out_particles(&mesh, &regions, &particles, &terms)?;
         let constraints = boundary.constraints(&mesh, 0.0);
         let mut solver = StokesSolver::new(&mesh, &constraints).map_err(|e| Error::Run {
             step: 0,
@@ -239,25 +210,7 @@ impl Model {
         solver.settings = stokes;
         let table = MaterialTable::viscous(&materials);
         let materials_laws = materials.iter().map(|m| m.yield_law.clone()).collect();
-        let [bx0, bx1] = mesh.x_range();
-        let eps = 1e-9 * mesh.width();
-        let hydrostatic = [Side::Left, Side::Right, Side::Bottom]
-            .into_iter()
-            .filter_map(|s| match (s, boundary.side(s)) {
-                (Side::Left, SideCondition::OpenHydrostatic { .. }) => Some((s, bx0 + eps)),
-                (Side::Right, SideCondition::OpenHydrostatic { .. }) => Some((s, bx1 - eps)),
-                (Side::Bottom, SideCondition::OpenHydrostatic { column_x }) => {
-                    Some((s, column_x.unwrap_or(0.5 * (bx0 + bx1)).clamp(bx0 + eps, bx1 - eps)))
-                }
-                _ => None,
-            })
-            .map(|(s, x)| {
-                (
-                    s,
-                    LithostaticColumn::new(&regions, &materials, x, mesh.z_range(), -gravity[1], 64 * mesh.nz),
-                )
-            })
-            .collect();
+        let hydrostatic = lithostatic_columns(&mesh, &boundary, &regions, &materials, gravity);
         let tracers = probes
             .iter()
             .filter_map(|p| p.site.tracer_start())
@@ -522,6 +475,75 @@ impl Model {
             message,
         }
     }
+}
+
+/// The initial particle layout (regular, jittered by `particles.jitter`
+/// sub-cells), each particle's material from the geometry (every particle
+/// needs one), the integration weights, the history columns the scene's
+/// terms need and the regions' initial stresses.
+fn lay_out_particles(mesh: &Mesh, regions: &[Region], particles: &ParticleSettings, terms: &Terms) -> Result<Swarm> {
+    let mut swarm = Swarm::regular(mesh, particles.population.target, particles.jitter, particles.seed);
+    for p in 0..swarm.len() {
+        swarm.material[p] = material_at(regions, swarm.x[p], swarm.z[p]).unwrap_or(u16::MAX);
+    }
+    if let Some(p) = swarm.material.iter().position(|&m| m == u16::MAX) {
+        return Err(Error::Scene {
+            location: crate::error::SceneLocation {
+                file: Default::default(),
+                line: None,
+                column: None,
+                field: Some("geometry".into()),
+            },
+            message: format!(
+                "no geometry region covers the point ({:.4e}, {:.4e}): every particle needs a material (start with shape = \"everywhere\")",
+                swarm.x[p], swarm.z[p]
+            ),
+        });
+    }
+    swarm.compute_weights(mesh);
+    swarm.enable_history(terms.elastic, terms.bulk_elastic, terms.plastic);
+    if terms.elastic {
+        for p in 0..swarm.len() {
+            if let Some(r) = regions.iter().rev().find(|r| r.shape.contains(swarm.x[p], swarm.z[p]))
+                && let Some([txx, txz]) = r.initial_stress
+            {
+                let h = &mut swarm.history;
+                (h.tau_xx[p], h.tau_xz[p]) = (txx, txz);
+            }
+        }
+    }
+    Ok(swarm)
+}
+
+/// The lithostatic reference column of each open-hydrostatic side, from the
+/// initial material column at (just inside) that side, or at `column_x` for
+/// the bottom.
+fn lithostatic_columns(
+    mesh: &Mesh,
+    boundary: &Boundary,
+    regions: &[Region],
+    materials: &[Material],
+    gravity: [f64; 2],
+) -> Vec<(Side, LithostaticColumn)> {
+    let [bx0, bx1] = mesh.x_range();
+    let eps = 1e-9 * mesh.width();
+    [Side::Left, Side::Right, Side::Bottom]
+        .into_iter()
+        .filter_map(|s| match (s, boundary.side(s)) {
+            (Side::Left, SideCondition::OpenHydrostatic { .. }) => Some((s, bx0 + eps)),
+            (Side::Right, SideCondition::OpenHydrostatic { .. }) => Some((s, bx1 - eps)),
+            (Side::Bottom, SideCondition::OpenHydrostatic { column_x }) => {
+                Some((s, column_x.unwrap_or(0.5 * (bx0 + bx1)).clamp(bx0 + eps, bx1 - eps)))
+            }
+            _ => None,
+        })
+        .map(|(s, x)| {
+            (
+                s,
+                LithostaticColumn::new(regions, materials, x, mesh.z_range(), -gravity[1], 64 * mesh.nz),
+            )
+        })
+        .collect()
 }
 
 /// Read access to the model's state; it changes only through [`Model::step`]
