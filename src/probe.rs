@@ -380,3 +380,171 @@ pub fn vrms(mesh: &Mesh, velocity: &[f64]) -> f64 {
     }
     (sum / (mesh.width() * mesh.height())).sqrt()
 }
+
+/// A probe's error against its analytic value over a run, accumulated one
+/// step at a time: the one definition of "relative error" that the CLI's
+/// summary, the bench sweep, the window's probe panel and the tests read.
+///
+/// Each sample is a value `v` and its analytic value `a`, with error
+/// `e = |v − a|`. Two normalisations are kept:
+///
+/// - **pointwise**, `e / |a|` per sample, for analytic values that stay away
+///   from zero. Where `a = 0` the ratio is 0 if `v = 0` too and undefined
+///   otherwise: such a sample is left out of the pointwise maximum and
+///   counted in [`AnalyticError::undefined_relative`];
+/// - **peak**, `e / max_t |a|`, for analytic values that start at zero
+///   (stress build-up from rest).
+///
+/// A sample whose error is NaN (an unreadable probe) enters no maximum
+/// (`f64::max` would skip it anyway); it is counted in
+/// [`AnalyticError::nan_samples`], so a caller that must not skip it can tell.
+#[derive(Clone, Copy, Debug)]
+pub struct AnalyticError {
+    samples: u64,
+    nan: u64,
+    undefined: u64,
+    max_relative: f64,
+    last_relative: f64,
+    max_abs: f64,
+    last_abs: f64,
+    peak: f64,
+}
+
+impl Default for AnalyticError {
+    fn default() -> Self {
+        AnalyticError {
+            samples: 0,
+            nan: 0,
+            undefined: 0,
+            max_relative: 0.0,
+            last_relative: f64::NAN,
+            max_abs: 0.0,
+            last_abs: f64::NAN,
+            peak: 0.0,
+        }
+    }
+}
+
+impl AnalyticError {
+    pub fn new() -> AnalyticError {
+        AnalyticError::default()
+    }
+
+    /// Adds one sample: the probe's `value` and its `analytic` value.
+    pub fn add(&mut self, value: f64, analytic: f64) {
+        self.samples += 1;
+        let e = (value - analytic).abs();
+        self.last_abs = e;
+        if !analytic.is_nan() {
+            self.peak = self.peak.max(analytic.abs());
+        }
+        if e.is_nan() {
+            self.nan += 1;
+            self.last_relative = f64::NAN;
+            return;
+        }
+        self.max_abs = self.max_abs.max(e);
+        let relative = if analytic != 0.0 {
+            e / analytic.abs()
+        } else if e == 0.0 {
+            0.0
+        } else {
+            self.undefined += 1;
+            return;
+        };
+        self.max_relative = self.max_relative.max(relative);
+        self.last_relative = relative;
+    }
+
+    /// Samples added.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// Samples whose error was NaN (left out of every maximum).
+    pub fn nan_samples(&self) -> u64 {
+        self.nan
+    }
+
+    /// Samples with a zero analytic value and a non-zero error, whose
+    /// relative error is undefined (left out of [`AnalyticError::max_relative`]).
+    pub fn undefined_relative(&self) -> u64 {
+        self.undefined
+    }
+
+    /// `max_t |v − a| / |a|` over the samples where it is defined; 0 with none.
+    pub fn max_relative(&self) -> f64 {
+        self.max_relative
+    }
+
+    /// `|v − a| / |a|` of the last sample where it was defined (NaN where
+    /// that sample's error was NaN, or with none).
+    pub fn last_relative(&self) -> f64 {
+        self.last_relative
+    }
+
+    /// `max_t |v − a|`; 0 with no sample.
+    pub fn max_abs(&self) -> f64 {
+        self.max_abs
+    }
+
+    /// `max_t |a|`.
+    pub fn peak(&self) -> f64 {
+        self.peak
+    }
+
+    /// `max_t |v − a| / max_t |a|`; `None` with no sample or where every
+    /// analytic value is zero.
+    pub fn peak_relative(&self) -> Option<f64> {
+        (self.samples > 0 && self.peak > 0.0).then(|| self.max_abs / self.peak)
+    }
+
+    /// The last sample's `|v − a| / max_t |a|` (NaN where its error was);
+    /// `None` as for [`AnalyticError::peak_relative`].
+    pub fn last_peak_relative(&self) -> Option<f64> {
+        (self.samples > 0 && self.peak > 0.0).then(|| self.last_abs / self.peak)
+    }
+}
+
+impl Extend<(f64, f64)> for AnalyticError {
+    fn extend<I: IntoIterator<Item = (f64, f64)>>(&mut self, samples: I) {
+        for (value, analytic) in samples {
+            self.add(value, analytic);
+        }
+    }
+}
+
+impl FromIterator<(f64, f64)> for AnalyticError {
+    /// From `(value, analytic)` pairs.
+    fn from_iter<I: IntoIterator<Item = (f64, f64)>>(samples: I) -> Self {
+        let mut e = AnalyticError::new();
+        e.extend(samples);
+        e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AnalyticError;
+
+    #[test]
+    fn analytic_error_normalisations() {
+        let e: AnalyticError = [(1.1, 1.0), (1.5, 2.0), (0.0, 0.0)].into_iter().collect();
+        assert!((e.max_relative() - 0.25).abs() < 1e-15);
+        assert_eq!(e.last_relative(), 0.0);
+        assert!((e.peak_relative().unwrap() - 0.25).abs() < 1e-15);
+        assert_eq!(e.last_peak_relative(), Some(0.0));
+        assert_eq!((e.samples(), e.nan_samples(), e.undefined_relative()), (3, 0, 0));
+    }
+
+    #[test]
+    fn zero_analytic_and_nan_are_counted_not_maximised() {
+        let e: AnalyticError = [(0.5, 0.0), (f64::NAN, 1.0), (1.0, 1.0)].into_iter().collect();
+        assert_eq!(e.max_relative(), 0.0);
+        assert_eq!((e.undefined_relative(), e.nan_samples()), (1, 1));
+        assert_eq!(e.max_abs(), 0.5);
+        assert_eq!(e.peak_relative(), Some(0.5));
+        assert_eq!(AnalyticError::new().peak_relative(), None);
+        assert_eq!(AnalyticError::new().max_relative(), 0.0);
+    }
+}

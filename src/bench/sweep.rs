@@ -21,6 +21,7 @@ use std::time::Instant;
 use anyhow::Context;
 
 use crate::model::Model;
+use crate::probe::AnalyticError;
 use crate::scene::{Scene, estimated_memory};
 use crate::swarm::Swarm;
 use crate::timing::{Stage, StageTimes};
@@ -422,36 +423,25 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
     let setup_s = t0.elapsed().as_secs_f64();
     let mut samples = Vec::new();
     let mut dts = Vec::new();
-    let (mut worst_abs, mut worst_rel, mut peak) = (0.0f64, 0.0f64, 0.0f64);
-    let mut last_rel = f64::NAN;
+    let mut errors = AnalyticError::new();
     while !model.finished() {
         anyhow::ensure!(model.step_count < MAX_STEPS, "more than {MAX_STEPS} steps");
         let r = model.step().with_context(|| format!("running {}", scene.name))?;
         if let Some(a) = r.analytic[probe] {
-            let e = (r.probes[probe] - a).abs();
-            // NaN propagates into the error (max would drop it).
-            if e.is_nan() {
-                worst_abs = f64::NAN;
-            }
-            worst_abs = worst_abs.max(e);
-            if a != 0.0 {
-                worst_rel = worst_rel.max(e / a.abs());
-                last_rel = e / a.abs();
-            }
-            peak = peak.max(a.abs());
+            errors.add(r.probes[probe], a);
         }
         samples.push(r.times);
         dts.push(r.dt);
     }
     let time_to_solution_s = t0.elapsed().as_secs_f64();
-    let error = if worst_abs.is_nan() {
+    // An unreadable step makes the whole run's error NaN (a maximum would drop it).
+    let error = if errors.nan_samples() > 0 {
         f64::NAN
     } else {
         match scene.norm {
-            Norm::Pointwise => worst_rel,
-            Norm::Peak if peak > 0.0 => worst_abs / peak,
-            Norm::Peak => f64::NAN,
-            Norm::Final => last_rel,
+            Norm::Pointwise => errors.max_relative(),
+            Norm::Peak => errors.peak_relative().unwrap_or(f64::NAN),
+            Norm::Final => errors.last_relative(),
         }
     };
     let timed = if samples.len() > 2 { &samples[1..] } else { &samples[..] };

@@ -20,6 +20,7 @@ use super::{RecorderFactory, StepRecorder};
 use crate::colour::{ColourField, Colouring, Range};
 use crate::material::Material;
 use crate::model::MaterialChange;
+use crate::probe::AnalyticError;
 use crate::rheology::ElasticSettings;
 use crate::scene::Scene;
 use crate::{Model, StepReport};
@@ -70,24 +71,16 @@ pub struct ProbeSeries {
 }
 
 impl ProbeSeries {
-    /// Largest relative error against the analytic curve so far, and the last one.
+    /// Largest error against the analytic curve so far, and the last one,
+    /// relative to the curve's largest magnitude ([`AnalyticError::peak_relative`]).
     pub fn errors(&self) -> Option<(f64, f64)> {
-        let mut max = None::<f64>;
-        let mut last = None;
-        let scale = self
-            .analytic
+        let e: AnalyticError = self
+            .values
             .iter()
-            .flatten()
-            .fold(0.0_f64, |m, a| m.max(a.abs()))
-            .max(f64::MIN_POSITIVE);
-        for (v, a) in self.values.iter().zip(&self.analytic) {
-            if let Some(a) = a {
-                let e = (v - a).abs() / scale;
-                max = Some(max.map_or(e, |m| m.max(e)));
-                last = Some(e);
-            }
-        }
-        max.zip(last)
+            .zip(&self.analytic)
+            .filter_map(|(&v, a)| a.map(|a| (v, a)))
+            .collect();
+        e.peak_relative().zip(e.last_peak_relative())
     }
 }
 

@@ -1,5 +1,6 @@
 use std::path::{Path, PathBuf};
 
+use vepic::probe::AnalyticError;
 use vepic::scene::Scene;
 use vepic::{Model, StepReport};
 
@@ -39,12 +40,24 @@ pub fn run(name: &str, overrides: &[&str]) -> (Model, Vec<StepReport>) {
     (model, reports)
 }
 
-/// Max over the run of |probe − analytic| / |analytic| for probe `k`.
+/// Max over the run of |probe − analytic| / |analytic| for probe `k`
+/// ([`AnalyticError::max_relative`]).
 pub fn max_relative_error(reports: &[StepReport], k: usize) -> f64 {
-    reports
-        .iter()
-        .filter_map(|r| r.analytic[k].map(|a| (r.probes[k] - a).abs() / a.abs()))
-        .fold(0.0, f64::max)
+    relative_error(reports.iter(), k)
+}
+
+/// [`max_relative_error`] over some of the reports. A probe that misses a
+/// zero analytic value has no relative error: that fails the test.
+pub fn relative_error<'a>(reports: impl Iterator<Item = &'a StepReport>, k: usize) -> f64 {
+    let e: AnalyticError = reports
+        .filter_map(|r| r.analytic[k].map(|a| (r.probes[k], a)))
+        .collect();
+    assert_eq!(
+        e.undefined_relative(),
+        0,
+        "probe {k} misses a zero analytic value: its relative error is undefined"
+    );
+    e.max_relative()
 }
 
 /// Runs a scene to its end with the step of step k capped at `steps(dt_e, k)`

@@ -1,15 +1,16 @@
 //! Maxwell visco-elasticity (eqs. 6–16) with stress-history smoothing:
 //! the benchmarks of docs/benchmarks.md B2 and the paper's §4 visco-elastic case.
 
-use crate::common::{changing_step, max_relative_error, run, run_with_steps};
+use crate::common::{changing_step, max_relative_error, relative_error, run, run_with_steps};
 
 /// Max relative error of probe 0 over the rows with `t_min ≤ time ≤ t_max`.
 fn window_error(reports: &[vepic::StepReport], t_min: f64, t_max: f64) -> f64 {
-    reports
-        .iter()
-        .filter(|r| r.time >= t_min * (1.0 - 1e-12) && r.time <= t_max)
-        .filter_map(|r| r.analytic[0].map(|a| (r.probes[0] - a).abs() / a.abs()))
-        .fold(0.0, f64::max)
+    relative_error(
+        reports
+            .iter()
+            .filter(|r| r.time >= t_min * (1.0 - 1e-12) && r.time <= t_max),
+        0,
+    )
 }
 
 /// Build-up, first-order scheme without smoothing (the 2001 scheme, dt_e = dt
