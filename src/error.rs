@@ -83,6 +83,11 @@ pub enum Error {
     /// term the model does not have.
     #[error("{0}")]
     Parameter(String),
+    /// A Rerun recording failed (feature `rerun`); its own error, which
+    /// names the file.
+    #[cfg(feature = "rerun")]
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
     /// A step failed.
     #[error("step {step} (t = {time:.6e}), {phase}: {message}")]
     Run {
@@ -96,10 +101,16 @@ pub enum Error {
 impl Error {
     /// Whether the error is the user's input (exit status 2) rather than a failed run (1).
     pub fn is_input_error(&self) -> bool {
-        matches!(
-            self,
-            Error::Scene { .. } | Error::Io { .. } | Error::Create { .. } | Error::Output { .. } | Error::Parameter(_)
-        )
+        match self {
+            Error::Scene { .. }
+            | Error::Io { .. }
+            | Error::Create { .. }
+            | Error::Output { .. }
+            | Error::Parameter(_) => true,
+            #[cfg(feature = "rerun")]
+            Error::Record(e) => e.is_input_error(),
+            Error::Write { .. } | Error::Run { .. } => false,
+        }
     }
 }
 

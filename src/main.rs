@@ -11,8 +11,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use vepic::output::{CsvWriter, StepSink};
+use vepic::probe::AnalyticError;
 use vepic::scene::Scene;
-use vepic::{Error, Model};
+use vepic::{Error, Model, StepReport};
 
 /// The default scene of the headless binary (and of the window's binary
 /// where there is no display), shipped inside it.
@@ -115,13 +117,12 @@ struct RunArgs {
     /// No progress bar and no summary.
     #[arg(long, short)]
     quiet: bool,
-    #[cfg(feature = "rerun")]
     #[command(flatten)]
     record: RecordArgs,
 }
 
-/// Rerun recording options of `run`.
-#[cfg(feature = "rerun")]
+/// Rerun recording options of `run` (a build without feature `rerun`
+/// refuses `--record` with a message that says so).
 #[derive(clap::Args)]
 struct RecordArgs {
     /// Write a Rerun recording (.rrd, open with the rerun 0.36.3 viewer).
@@ -170,12 +171,6 @@ fn install_signal_handler() {
     }
 }
 
-/// Where the recording goes and how.
-#[cfg(feature = "rerun")]
-type RecordPlan = Option<(PathBuf, vepic::record::RecordOptions)>;
-#[cfg(not(feature = "rerun"))]
-type RecordPlan = Option<std::convert::Infallible>;
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -222,7 +217,7 @@ fn main() -> ExitCode {
             }
             let input = e
                 .chain()
-                .any(|c| c.downcast_ref::<Error>().is_some_and(Error::is_input_error) || record_input_error(c));
+                .any(|c| c.downcast_ref::<Error>().is_some_and(Error::is_input_error));
             ExitCode::from(if input { 2 } else { 1 })
         }
     }
@@ -244,17 +239,6 @@ fn error_chain(e: &anyhow::Error) -> String {
         text.push_str(&s);
     }
     text
-}
-
-#[cfg(feature = "rerun")]
-fn record_input_error(e: &(dyn std::error::Error + 'static)) -> bool {
-    e.downcast_ref::<vepic::record::RecordError>()
-        .is_some_and(vepic::record::RecordError::is_input_error)
-}
-
-#[cfg(not(feature = "rerun"))]
-fn record_input_error(_: &(dyn std::error::Error + 'static)) -> bool {
-    false
 }
 
 /// Without a command: the window, in builds with it, where there is a
@@ -336,141 +320,208 @@ fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
 
 fn run(args: &RunArgs) -> anyhow::Result<()> {
     let scene = Scene::load(&args.scene, &args.set)?;
-    let record = record_plan(args)?;
-    check_outputs(&args.scene, args.csv.as_deref(), record_path(&record))?;
+    let record = record_plan(&args.record)?;
+    let outputs: Vec<(&str, &Path)> = [
+        ("--csv", args.csv.as_deref()),
+        ("--record", record.as_ref().map(|r| r.path.as_path())),
+    ]
+    .into_iter()
+    .filter_map(|(flag, p)| p.map(|p| (flag, p)))
+    .collect();
+    vepic::output::check_outputs(&args.scene, &outputs)?;
     install_signal_handler();
     run_scene(scene, args.steps, args.until, args.csv.as_deref(), record, args.quiet)
 }
 
-/// What identifies a file: its device and inode where it exists (on
-/// Unix, so hard links and symbolic links compare equal), and its
-/// canonical path (of its folder, where it does not exist yet).
-#[derive(PartialEq)]
-struct FileIdentity {
-    inode: Option<(u64, u64)>,
+/// Creates a sink for the scene (before the first step).
+type OpenSink = Box<dyn FnOnce(&Scene) -> vepic::Result<Box<dyn StepSink>>>;
+
+/// Where `--record` writes, and how to open its sink.
+struct RecordPlan {
     path: PathBuf,
+    open: OpenSink,
 }
 
-fn file_identity(p: &Path) -> FileIdentity {
-    #[cfg(unix)]
-    let inode = std::fs::metadata(p).ok().map(|m| {
-        use std::os::unix::fs::MetadataExt;
-        (m.dev(), m.ino())
-    });
-    #[cfg(not(unix))]
-    let inode = None;
-    let path = std::fs::canonicalize(p).unwrap_or_else(|_| {
-        let parent = p
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let parent = std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf());
-        p.file_name().map_or(parent.clone(), |n| parent.join(n))
-    });
-    FileIdentity { inode, path }
-}
-
-fn same_file(a: &FileIdentity, b: &FileIdentity) -> bool {
-    a.inode.is_some() && a.inode == b.inode || a.path == b.path
-}
-
-/// Refuses outputs that would overwrite the scene or each other, and
-/// checks that each can be opened for writing, before any is created: so
-/// a bad `--record` path cannot leave a truncated CSV behind, and nothing
-/// is truncated by a run that could not start.
-fn check_outputs(scene: &Path, csv: Option<&Path>, record: Option<&Path>) -> anyhow::Result<()> {
-    let input = file_identity(scene);
-    let outputs: Vec<(&str, &Path)> = [("--csv", csv), ("--record", record)]
-        .into_iter()
-        .filter_map(|(flag, p)| p.map(|p| (flag, p)))
-        .collect();
-    let ids: Vec<FileIdentity> = outputs.iter().map(|(_, p)| file_identity(p)).collect();
-    for (k, ((flag, p), id)) in outputs.iter().zip(&ids).enumerate() {
-        if same_file(id, &input) {
-            return Err(Error::Output {
-                path: p.to_path_buf(),
-                message: format!("{flag} names the scene file being run; it would be overwritten"),
-            }
-            .into());
-        }
-        for ((other, _), other_id) in outputs.iter().zip(&ids).take(k) {
-            if same_file(id, other_id) {
-                return Err(Error::Output {
-                    path: p.to_path_buf(),
-                    message: format!("{other} and {flag} name the same file; give each its own"),
-                }
-                .into());
-            }
-        }
-    }
-    // Open without truncating; a file made here only to try is removed.
-    for (_, p) in &outputs {
-        let existed = std::fs::symlink_metadata(p).is_ok();
-        std::fs::OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(p)
-            .map_err(|source| Error::Create {
-                path: p.to_path_buf(),
-                source,
-            })?;
-        if !existed {
-            let _ = std::fs::remove_file(p);
-        }
-    }
-    Ok(())
-}
-
-#[cfg(feature = "rerun")]
-fn record_path(plan: &RecordPlan) -> Option<&Path> {
-    plan.as_ref().map(|(p, _)| p.as_path())
-}
-
-#[cfg(not(feature = "rerun"))]
-fn record_path(_: &RecordPlan) -> Option<&Path> {
-    None
-}
-
-#[cfg(feature = "rerun")]
-fn record_plan(args: &RunArgs) -> anyhow::Result<RecordPlan> {
-    let r = &args.record;
-    let Some(path) = &r.record else {
+/// The one place that knows whether this build records: the recorder of
+/// `--record` with its options checked, or, in a build without feature
+/// `rerun`, an error that says so (bad input, exit status 2).
+fn record_plan(r: &RecordArgs) -> anyhow::Result<Option<RecordPlan>> {
+    let Some(path) = r.record.clone() else {
         return Ok(None);
     };
-    let field =
-        vepic::colour::ColourField::parse(&r.record_colour).ok_or_else(|| vepic::record::RecordError::Options {
-            path: path.clone(),
-            message: format!(
-                "--record-colour: unknown field `{}` (one of {})",
-                r.record_colour,
-                vepic::colour::ColourField::ALL.map(|f| f.name()).join(", ")
-            ),
+    #[cfg(feature = "rerun")]
+    {
+        use vepic::colour::{ColourField, Colouring};
+        use vepic::record::{RecordError, RecordOptions, Recorder};
+        let field = ColourField::parse(&r.record_colour).ok_or_else(|| {
+            Error::from(RecordError::Options {
+                path: path.clone(),
+                message: format!(
+                    "--record-colour: unknown field `{}` (one of {})",
+                    r.record_colour,
+                    ColourField::ALL.map(|f| f.name()).join(", ")
+                ),
+            })
         })?;
-    let options = vepic::record::RecordOptions {
-        every: r.record_every,
-        max_particles: r.record_particles,
-        colouring: vepic::colour::Colouring::new(field),
-        grid: r.record_grid,
-        ..Default::default()
-    };
-    Ok(Some((path.clone(), options)))
+        let options = RecordOptions {
+            every: r.record_every,
+            max_particles: r.record_particles,
+            colouring: Colouring::new(field),
+            grid: r.record_grid,
+            ..Default::default()
+        };
+        let file = path.clone();
+        let open = move |scene: &Scene| -> vepic::Result<Box<dyn StepSink>> {
+            Ok(Box::new(Recorder::create(&file, scene, options)?))
+        };
+        Ok(Some(RecordPlan {
+            path,
+            open: Box::new(open),
+        }))
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        let _ = (r.record_every, r.record_particles, &r.record_colour, r.record_grid);
+        Err(Error::Output {
+            path,
+            message: "--record: this build has no recorder (rebuild with cargo feature `rerun`)".into(),
+        }
+        .into())
+    }
 }
 
-#[cfg(not(feature = "rerun"))]
-fn record_plan(_: &RunArgs) -> anyhow::Result<RecordPlan> {
-    Ok(None)
-}
-
-/// A probe's comparison with its analytic value over a run.
+/// One probe's comparison with its analytic value over a run.
 #[derive(Clone, Default)]
 struct ProbeError {
-    /// Largest relative error over the steps where the probe could be read.
-    max_relative: f64,
+    /// Over the steps where the probe could be read.
+    run: AnalyticError,
     /// The same before the first yielding step (analytic solutions have no yield).
-    before_yield: f64,
+    before_yield: AnalyticError,
     /// The first step at which the probe read NaN, and why.
     nan_from: Option<(u64, String)>,
+}
+
+/// The command line's own sink: the progress bar, the warnings of each
+/// step, and each probe's error against its analytic value for the summary.
+struct Progress {
+    bar: indicatif::ProgressBar,
+    time_unit: String,
+    /// None of the analytic solutions has yield (the scene warns): with a
+    /// yield law their errors are split at the first yielding step.
+    scene_yields: bool,
+    first_yield: Option<u64>,
+    probes: Vec<ProbeError>,
+}
+
+impl Progress {
+    fn new(model: &Model, scene: &Scene, steps: Option<u64>, quiet: bool) -> Progress {
+        let bar = if quiet {
+            indicatif::ProgressBar::hidden()
+        } else {
+            let len = steps.unwrap_or(0);
+            let b = indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr());
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} step {pos} {msg} [{elapsed_precise}]")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+            );
+            b
+        };
+        Progress {
+            bar,
+            time_unit: scene.time_unit.clone(),
+            scene_yields: model.terms.plastic,
+            first_yield: None,
+            probes: vec![ProbeError::default(); model.probes.len()],
+        }
+    }
+
+    /// The summary lines of the probes, after the last step `r`.
+    fn summary(&self, model: &Model, r: &StepReport) -> Vec<String> {
+        let mut lines = Vec::new();
+        for (k, p) in model.probes.iter().enumerate() {
+            let e = &self.probes[k];
+            let mut line = match r.analytic[k] {
+                Some(a) => {
+                    let over = if e.nan_from.is_some() {
+                        "the steps it could be read"
+                    } else {
+                        "the run"
+                    };
+                    format!(
+                        "  {} = {:.6e} (analytic {a:.6e}); max relative error over {over} {:.3} %",
+                        p.name,
+                        r.probes[k],
+                        100.0 * e.run.max_relative()
+                    )
+                }
+                None => format!("  {} = {:.6e}", p.name, r.probes[k]),
+            };
+            let zeros = e.run.undefined_relative();
+            if zeros > 0 {
+                line.push_str(&format!(
+                    " (without the {zeros} steps whose analytic value is 0, where it is undefined)"
+                ));
+            }
+            if r.analytic[k].is_some() && self.scene_yields {
+                line.push_str(&match self.first_yield {
+                    Some(s) => format!(
+                        "; the analytic solution has no yield: {:.3} % before the first yield at step {s}",
+                        100.0 * e.before_yield.max_relative()
+                    ),
+                    None => "; the analytic solution has no yield (nothing yielded)".to_string(),
+                });
+            }
+            if let Some((s, why)) = &e.nan_from {
+                line.push_str(&format!("; NaN from step {s} on: {why}"));
+            }
+            lines.push(line);
+        }
+        lines
+    }
+}
+
+impl StepSink for Progress {
+    /// Prints the step's warnings (even with `-q`), accumulates the probe
+    /// errors, advances the bar; never fails.
+    fn write(&mut self, model: &Model, r: &StepReport) -> vepic::Result<()> {
+        let bar = &self.bar;
+        if let Some(w) = &r.nonlinear.warning {
+            // Shown even with --quiet: an accepted step that did not converge.
+            bar.suspend(|| eprintln!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
+        }
+        if self.scene_yields && self.first_yield.is_none() && r.nonlinear.yielding > 0 {
+            self.first_yield = Some(r.step);
+        }
+        for (k, e) in self.probes.iter_mut().enumerate() {
+            let v = r.probes[k];
+            if v.is_nan() && e.nan_from.is_none() {
+                // Once, when it starts: the CSV column reads NaN from here.
+                let why = vepic::probe::unreadable(model, &model.probes[k]).unwrap_or_else(|| "it reads NaN".into());
+                bar.suspend(|| {
+                    eprintln!(
+                        "warning: step {} (t = {:.6e}): probe `{}` cannot be read from this step on: {why}",
+                        r.step, r.time, model.probes[k].name
+                    )
+                });
+                e.nan_from = Some((r.step, why));
+            }
+            if let Some(a) = r.analytic[k] {
+                // An unreadable probe is kept out of the maximum and reported on its own.
+                e.run.add(v, a);
+                if self.first_yield.is_none() {
+                    e.before_yield.add(v, a);
+                }
+            }
+        }
+        bar.set_position(r.step);
+        bar.set_message(format!("t = {:.4e} {} dt = {:.3e}", model.time, self.time_unit, r.dt));
+        Ok(())
+    }
+
+    fn finish(&mut self) -> vepic::Result<()> {
+        self.bar.finish_and_clear();
+        Ok(())
+    }
 }
 
 fn run_scene(
@@ -478,7 +529,7 @@ fn run_scene(
     steps: Option<u64>,
     until: Option<f64>,
     csv: Option<&Path>,
-    record: RecordPlan,
+    record: Option<RecordPlan>,
     quiet: bool,
 ) -> anyhow::Result<()> {
     for w in &scene.warnings {
@@ -513,39 +564,20 @@ fn run_scene(
         .into());
     }
     let mut model = Model::new(spec).with_context(|| format!("setting up {}", scene.path.display()))?;
-    let mut writer = match csv {
-        Some(p) => Some(vepic::output::CsvWriter::create(p, &model)?),
-        None => None,
-    };
+    let mut progress = Progress::new(&model, &scene, steps, quiet);
     // Created before the first step, so an unwritable path is bad input
     // (exit status 2) and costs no run time.
-    #[cfg(feature = "rerun")]
-    let mut recorder = match &record {
-        Some((path, options)) => Some(vepic::record::Recorder::create(path, &scene, *options)?),
-        None => None,
-    };
-    #[cfg(not(feature = "rerun"))]
-    let _ = record;
-    let bar = if quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let len = steps.unwrap_or(0);
-        let b = indicatif::ProgressBar::with_draw_target(Some(len), indicatif::ProgressDrawTarget::stderr());
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} step {pos} {msg} [{elapsed_precise}]")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
-        );
-        b
-    };
-    let mut errors = vec![ProbeError::default(); model.probes.len()];
-    // None of the analytic solutions has yield (the scene warns): with a
-    // yield law their errors are split at the first yielding step.
-    let scene_yields = model.terms.plastic;
-    let mut first_yield: Option<u64> = None;
+    let mut sinks: Vec<Box<dyn StepSink>> = Vec::new();
+    if let Some(p) = csv {
+        sinks.push(Box::new(CsvWriter::create(p, &model)?));
+    }
+    if let Some(plan) = record {
+        sinks.push((plan.open)(&scene)?);
+    }
     let mut last = None;
     let t0 = std::time::Instant::now();
     // A failed step or output ends the loop with the error kept, so the
-    // recording is closed properly before it is reported.
+    // outputs are closed properly before it is reported.
     let mut failure: Option<anyhow::Error> = None;
     loop {
         if model.finished() || steps.is_some_and(|n| model.step_count >= n) {
@@ -568,67 +600,27 @@ fn run_scene(
                 break;
             }
         };
-        if let Some(w) = &r.nonlinear.warning {
-            // Shown even with --quiet: an accepted step that did not converge.
-            bar.suspend(|| eprintln!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
-        }
-        if scene_yields && first_yield.is_none() && r.nonlinear.yielding > 0 {
-            first_yield = Some(r.step);
-        }
-        for (k, e) in errors.iter_mut().enumerate() {
-            let v = r.probes[k];
-            if v.is_nan() && e.nan_from.is_none() {
-                // Once, when it starts: the CSV column reads NaN from here.
-                let why = vepic::probe::unreadable(&model, &model.probes[k]).unwrap_or_else(|| "it reads NaN".into());
-                bar.suspend(|| {
-                    eprintln!(
-                        "warning: step {} (t = {:.6e}): probe `{}` cannot be read from this step on: {why}",
-                        r.step, r.time, model.probes[k].name
-                    )
-                });
-                e.nan_from = Some((r.step, why));
-            }
-            if let Some(a) = r.analytic[k] {
-                let err = (v - a).abs();
-                let rel = if a != 0.0 { err / a.abs() } else { err };
-                // f64::max would skip a NaN: an unreadable probe is kept
-                // out of the maximum and reported on its own.
-                if !rel.is_nan() {
-                    e.max_relative = e.max_relative.max(rel);
-                    if first_yield.is_none() {
-                        e.before_yield = e.before_yield.max(rel);
-                    }
-                }
-            }
-        }
-        if let Some(w) = writer.as_mut()
-            && let Err(e) = w.write(&model, &r)
-        {
-            failure = Some(e.into());
+        let written = progress
+            .write(&model, &r)
+            .and_then(|()| sinks.iter_mut().try_for_each(|s| s.write(&model, &r)));
+        if let Err(e) = written {
+            failure = Some(anyhow::Error::from(e).context(format!("writing the outputs of step {}", r.step)));
             break;
         }
-        #[cfg(feature = "rerun")]
-        if let Some(rec) = recorder.as_mut()
-            && let Err(e) = rec.log_step(&model, &r)
-        {
-            failure = Some(e.into());
-            break;
-        }
-        bar.set_position(r.step);
-        bar.set_message(format!("t = {:.4e} {} dt = {:.3e}", model.time, scene.time_unit, r.dt));
         last = Some(r);
     }
-    bar.finish_and_clear();
-    #[cfg(feature = "rerun")]
-    if let Some(rec) = recorder {
-        let closed = rec.finish();
-        if failure.is_none() {
-            closed?;
-        }
+    // Every sink is closed, also after a failure; the first error of a
+    // closing is reported where the run itself did not fail.
+    let mut closed = progress.finish();
+    for s in &mut sinks {
+        let c = s.finish();
+        closed = closed.and(c);
     }
+    drop(sinks);
     if let Some(e) = failure {
         return Err(e);
     }
+    closed.context("closing the outputs")?;
     if !quiet {
         let wall = t0.elapsed().as_secs_f64();
         println!(
@@ -641,36 +633,7 @@ fn run_scene(
             1e3 * wall / model.step_count.max(1) as f64
         );
         if let Some(r) = last {
-            for (k, p) in model.probes.iter().enumerate() {
-                let e = &errors[k];
-                let mut line = match r.analytic[k] {
-                    Some(a) => {
-                        let over = if e.nan_from.is_some() {
-                            "the steps it could be read"
-                        } else {
-                            "the run"
-                        };
-                        format!(
-                            "  {} = {:.6e} (analytic {a:.6e}); max relative error over {over} {:.3} %",
-                            p.name,
-                            r.probes[k],
-                            100.0 * e.max_relative
-                        )
-                    }
-                    None => format!("  {} = {:.6e}", p.name, r.probes[k]),
-                };
-                if r.analytic[k].is_some() && scene_yields {
-                    line.push_str(&match first_yield {
-                        Some(s) => format!(
-                            "; the analytic solution has no yield: {:.3} % before the first yield at step {s}",
-                            100.0 * e.before_yield
-                        ),
-                        None => "; the analytic solution has no yield (nothing yielded)".to_string(),
-                    });
-                }
-                if let Some((s, why)) = &e.nan_from {
-                    line.push_str(&format!("; NaN from step {s} on: {why}"));
-                }
+            for line in progress.summary(&model, &r) {
                 println!("{line}");
             }
         }

@@ -1,8 +1,8 @@
 //! Rerun `.rrd` recordings of a run (feature `rerun`).
 //!
-//! One [`Recorder`] writes one file through the Rerun SDK's file sink; the
-//! CLI's `run --record` and the window's worker thread both drive it with
-//! [`Recorder::log_step`]. Every step is flushed to disk before the call
+//! One [`Recorder`] writes one file through the Rerun SDK's file sink; it is
+//! a [`StepSink`], which the CLI's `run --record` and the window's worker
+//! thread both drive. Every step is flushed to disk before the call
 //! returns, so a run cut off by a signal or a failed step leaves a file that
 //! holds every step logged before it.
 //!
@@ -40,6 +40,7 @@ use rerun::{EntityPath, EntityPathPart, RecordingStream, Rgba32};
 
 use crate::colour::{ColourField, Colouring, yield_classes};
 use crate::model::{Model, StepReport};
+use crate::output::StepSink;
 use crate::scene::Scene;
 
 /// Class id of a particle below yield.
@@ -515,6 +516,17 @@ impl Recorder {
                 .with_radii([(0.05 * spacing) as f32])
                 .with_colors([Rgba32::from_rgb(255, 255, 255)]),
         )
+    }
+}
+
+/// Logs the steps [`RecordOptions::every`] selects, coloured by the options.
+impl StepSink for Recorder {
+    fn write(&mut self, model: &Model, report: &StepReport) -> crate::Result<()> {
+        Ok(self.log_step(model, report)?)
+    }
+
+    fn finish(&mut self) -> crate::Result<()> {
+        Ok(self.flush()?)
     }
 }
 

@@ -22,15 +22,11 @@ use std::path::{Path, PathBuf};
 
 pub use app::VepicApp;
 
-/// A recorder of steps (the Rerun recorder implements it in builds with the
-/// `rerun` feature). It runs on the worker thread after each step.
-pub trait StepRecorder: Send {
-    fn log_step(&mut self, model: &crate::Model, report: &crate::StepReport) -> anyhow::Result<()>;
-    fn finish(self: Box<Self>) -> anyhow::Result<()>;
-}
+use crate::output::StepSink;
 
-/// Opens a recorder writing to `path` for `scene`.
-pub type RecorderFactory = fn(path: &Path, scene: &crate::scene::Scene) -> anyhow::Result<Box<dyn StepRecorder>>;
+/// Opens a recorder writing to `path` for `scene`: a [`StepSink`] that the
+/// worker thread drives after each step while the record button is on.
+pub type RecorderFactory = fn(path: &Path, scene: &crate::scene::Scene) -> crate::Result<Box<dyn StepSink>>;
 
 /// The scene the window opens when none is given (paper §6), shipped inside
 /// the binary so the window opens from any directory.
@@ -79,17 +75,7 @@ pub fn run(startup: Startup, recorder: Option<RecorderFactory>) -> anyhow::Resul
 
 /// The `.rrd` recorder behind the record button, where the build has it.
 #[cfg(feature = "rerun")]
-impl StepRecorder for crate::record::Recorder {
-    fn log_step(&mut self, model: &crate::Model, report: &crate::StepReport) -> anyhow::Result<()> {
-        crate::record::Recorder::log_step(self, model, report).map_err(Into::into)
-    }
-    fn finish(self: Box<Self>) -> anyhow::Result<()> {
-        crate::record::Recorder::finish(*self).map_err(Into::into)
-    }
-}
-
-#[cfg(feature = "rerun")]
-fn rerun_recorder(path: &Path, scene: &crate::scene::Scene) -> anyhow::Result<Box<dyn StepRecorder>> {
+fn rerun_recorder(path: &Path, scene: &crate::scene::Scene) -> crate::Result<Box<dyn StepSink>> {
     let recorder = crate::record::Recorder::create(path, scene, crate::record::RecordOptions::default())?;
     Ok(Box::new(recorder))
 }

@@ -15,11 +15,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 
+use super::RecorderFactory;
 use super::particles::Instance;
-use super::{RecorderFactory, StepRecorder};
 use crate::colour::{ColourField, Colouring, Range};
 use crate::material::Material;
 use crate::model::MaterialChange;
+use crate::output::StepSink;
 use crate::probe::AnalyticError;
 use crate::rheology::ElasticSettings;
 use crate::scene::Scene;
@@ -257,7 +258,7 @@ struct State {
     steps_per_frame: u32,
     max_rate: f64,
     recorder_factory: Option<RecorderFactory>,
-    recorder: Option<(PathBuf, Box<dyn StepRecorder>)>,
+    recorder: Option<(PathBuf, Box<dyn StepSink>)>,
     recorded_steps: u64,
 }
 
@@ -432,7 +433,7 @@ impl State {
                     s.analytic.push(report.analytic.get(i).copied().flatten());
                 }
                 if let Some((path, rec)) = self.recorder.as_mut() {
-                    match rec.log_step(&self.model, &report) {
+                    match rec.write(&self.model, &report) {
                         Ok(()) => self.recorded_steps += 1,
                         Err(e) => {
                             self.message = Some(format!("recording to {} stopped: {e:#}", path.display()));
@@ -475,7 +476,7 @@ impl State {
     }
 
     fn stop_recording(&mut self) {
-        if let Some((path, rec)) = self.recorder.take()
+        if let Some((path, mut rec)) = self.recorder.take()
             && let Err(e) = rec.finish()
         {
             self.message = Some(format!("finishing the recording {} failed: {e:#}", path.display()));

@@ -10,8 +10,9 @@ use eframe::egui::{self, Key};
 use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 use vepic::colour::ColourField;
+use vepic::gui::VepicApp;
 use vepic::gui::settings::Settings;
-use vepic::gui::{StepRecorder, VepicApp};
+use vepic::output::StepSink;
 use vepic::scene::Scene;
 
 use crate::common::load;
@@ -188,19 +189,19 @@ static FINISHED: AtomicBool = AtomicBool::new(false);
 
 struct CountingRecorder;
 
-impl StepRecorder for CountingRecorder {
-    fn log_step(&mut self, model: &vepic::Model, report: &vepic::StepReport) -> anyhow::Result<()> {
+impl StepSink for CountingRecorder {
+    fn write(&mut self, model: &vepic::Model, report: &vepic::StepReport) -> vepic::Result<()> {
         assert_eq!(model.step_count, report.step);
         RECORDED.fetch_add(1, Ordering::SeqCst);
         Ok(())
     }
-    fn finish(self: Box<Self>) -> anyhow::Result<()> {
+    fn finish(&mut self) -> vepic::Result<()> {
         FINISHED.store(true, Ordering::SeqCst);
         Ok(())
     }
 }
 
-fn counting(_path: &Path, _scene: &Scene) -> anyhow::Result<Box<dyn StepRecorder>> {
+fn counting(_path: &Path, _scene: &Scene) -> vepic::Result<Box<dyn StepSink>> {
     Ok(Box::new(CountingRecorder))
 }
 
@@ -463,18 +464,20 @@ fn gui_failed_step_pauses_with_message() {
 
 struct FailingRecorder(u32);
 
-impl StepRecorder for FailingRecorder {
-    fn log_step(&mut self, _: &vepic::Model, _: &vepic::StepReport) -> anyhow::Result<()> {
+impl StepSink for FailingRecorder {
+    fn write(&mut self, _: &vepic::Model, _: &vepic::StepReport) -> vepic::Result<()> {
         self.0 += 1;
-        anyhow::ensure!(self.0 < 2, "disk full (a test)");
-        Ok(())
-    }
-    fn finish(self: Box<Self>) -> anyhow::Result<()> {
-        Ok(())
+        if self.0 < 2 {
+            return Ok(());
+        }
+        Err(vepic::Error::Write {
+            path: "test.rrd".into(),
+            source: std::io::Error::other("disk full (a test)"),
+        })
     }
 }
 
-fn failing(_path: &Path, _scene: &Scene) -> anyhow::Result<Box<dyn StepRecorder>> {
+fn failing(_path: &Path, _scene: &Scene) -> vepic::Result<Box<dyn StepSink>> {
     Ok(Box::new(FailingRecorder(0)))
 }
 

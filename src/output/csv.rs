@@ -1,5 +1,5 @@
-//! Per-step CSV output: one row per step, written and flushed as each step
-//! ends, so a run that fails later keeps every row before the failure.
+//! The CSV sink: one row per step, written and flushed as each step ends,
+//! so a run that fails later keeps every row before the failure.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::model::{Model, StepReport};
 use crate::timing::Stage;
+
+use super::StepSink;
 
 /// Writes `step,time,dt,wall_s,…` rows: solver statistics, the wall time
 /// of each phase of the step in seconds, then the probes.
@@ -90,5 +92,18 @@ impl CsvWriter {
         };
         writeln!(self.out, "{row}").map_err(io)?;
         self.out.flush().map_err(io)
+    }
+}
+
+impl StepSink for CsvWriter {
+    fn write(&mut self, model: &Model, report: &StepReport) -> Result<()> {
+        CsvWriter::write(self, model, report)
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        self.out.flush().map_err(|source| Error::Write {
+            path: self.path.clone(),
+            source,
+        })
     }
 }

@@ -1,0 +1,80 @@
+//! The check made before any output is created: no output may overwrite
+//! the scene being run or another output.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// What identifies a file: its device and inode where it exists (on
+/// Unix, so hard links and symbolic links compare equal), and its
+/// canonical path (of its folder, where it does not exist yet).
+#[derive(PartialEq)]
+struct FileIdentity {
+    inode: Option<(u64, u64)>,
+    path: PathBuf,
+}
+
+fn file_identity(p: &Path) -> FileIdentity {
+    #[cfg(unix)]
+    let inode = std::fs::metadata(p).ok().map(|m| {
+        use std::os::unix::fs::MetadataExt;
+        (m.dev(), m.ino())
+    });
+    #[cfg(not(unix))]
+    let inode = None;
+    let path = std::fs::canonicalize(p).unwrap_or_else(|_| {
+        let parent = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let parent = std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf());
+        p.file_name().map_or(parent.clone(), |n| parent.join(n))
+    });
+    FileIdentity { inode, path }
+}
+
+fn same_file(a: &FileIdentity, b: &FileIdentity) -> bool {
+    a.inode.is_some() && a.inode == b.inode || a.path == b.path
+}
+
+/// Refuses outputs (each named by its flag) that would overwrite the scene or each other, and
+/// checks that each can be opened for writing, before any is created: so
+/// a bad `--record` path cannot leave a truncated CSV behind, and nothing
+/// is truncated by a run that could not start.
+pub fn check_outputs(scene: &Path, outputs: &[(&str, &Path)]) -> Result<()> {
+    let input = file_identity(scene);
+    let ids: Vec<FileIdentity> = outputs.iter().map(|(_, p)| file_identity(p)).collect();
+    for (k, ((flag, p), id)) in outputs.iter().zip(&ids).enumerate() {
+        if same_file(id, &input) {
+            return Err(Error::Output {
+                path: p.to_path_buf(),
+                message: format!("{flag} names the scene file being run; it would be overwritten"),
+            });
+        }
+        for ((other, _), other_id) in outputs.iter().zip(&ids).take(k) {
+            if same_file(id, other_id) {
+                return Err(Error::Output {
+                    path: p.to_path_buf(),
+                    message: format!("{other} and {flag} name the same file; give each its own"),
+                });
+            }
+        }
+    }
+    // Open without truncating; a file made here only to try is removed.
+    for (_, p) in outputs {
+        let existed = std::fs::symlink_metadata(p).is_ok();
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(p)
+            .map_err(|source| Error::Create {
+                path: p.to_path_buf(),
+                source,
+            })?;
+        if !existed {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,40 @@
+//! Outputs of a run: everything that consumes a step as it ends is a
+//! [`StepSink`].
+//!
+//! The sinks:
+//!
+//! - [`CsvWriter`] ([`csv`]): `vepic run --csv`, one row per step;
+//! - `record::Recorder` (feature `rerun`): `vepic run --record` and the
+//!   window's record button, a Rerun `.rrd` file;
+//! - the CLI's progress bar and probe summary (`src/main.rs`), and any
+//!   recorder the window is given (`gui::RecorderFactory`).
+//!
+//! Each is handed the model and the report right after [`Model::step`]
+//! returned: the row of a step holds the state at the end of the step, at
+//! model time [`StepReport::time`] (= `model.time`), with `model.step_count
+//! == report.step`. A sink writes its step through to disk before
+//! [`StepSink::write`] returns, so a run that fails or is stopped later keeps
+//! everything written before. [`check_outputs`] runs before any sink is
+//! created.
+
+pub mod check;
+pub mod csv;
+
+pub use check::check_outputs;
+pub use csv::CsvWriter;
+
+use crate::error::Result;
+use crate::model::{Model, StepReport};
+
+/// Something that consumes each step of a run. `Send`: the window's
+/// recorder runs on the stepper's thread.
+pub trait StepSink: Send {
+    /// Writes one step, flushed to disk before it returns.
+    fn write(&mut self, model: &Model, report: &StepReport) -> Result<()>;
+
+    /// Closes the output after the last step (also after a failed step, so
+    /// what was written is complete); the sink is dropped afterwards.
+    fn finish(&mut self) -> Result<()> {
+        Ok(())
+    }
+}
