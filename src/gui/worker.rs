@@ -15,11 +15,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 
+use super::RecorderFactory;
 use super::particles::Instance;
-use super::{RecorderFactory, StepRecorder};
 use crate::colour::{ColourField, Colouring, Range};
 use crate::material::Material;
 use crate::model::MaterialChange;
+use crate::output::StepSink;
+use crate::probe::AnalyticError;
 use crate::rheology::ElasticSettings;
 use crate::scene::Scene;
 use crate::{Model, StepReport};
@@ -70,24 +72,16 @@ pub struct ProbeSeries {
 }
 
 impl ProbeSeries {
-    /// Largest relative error against the analytic curve so far, and the last one.
+    /// Largest error against the analytic curve so far, and the last one,
+    /// relative to the curve's largest magnitude ([`AnalyticError::peak_relative`]).
     pub fn errors(&self) -> Option<(f64, f64)> {
-        let mut max = None::<f64>;
-        let mut last = None;
-        let scale = self
-            .analytic
+        let e: AnalyticError = self
+            .values
             .iter()
-            .flatten()
-            .fold(0.0_f64, |m, a| m.max(a.abs()))
-            .max(f64::MIN_POSITIVE);
-        for (v, a) in self.values.iter().zip(&self.analytic) {
-            if let Some(a) = a {
-                let e = (v - a).abs() / scale;
-                max = Some(max.map_or(e, |m| m.max(e)));
-                last = Some(e);
-            }
-        }
-        max.zip(last)
+            .zip(&self.analytic)
+            .filter_map(|(&v, a)| a.map(|a| (v, a)))
+            .collect();
+        e.peak_relative().zip(e.last_peak_relative())
     }
 }
 
@@ -264,7 +258,7 @@ struct State {
     steps_per_frame: u32,
     max_rate: f64,
     recorder_factory: Option<RecorderFactory>,
-    recorder: Option<(PathBuf, Box<dyn StepRecorder>)>,
+    recorder: Option<(PathBuf, Box<dyn StepSink>)>,
     recorded_steps: u64,
 }
 
@@ -439,7 +433,7 @@ impl State {
                     s.analytic.push(report.analytic.get(i).copied().flatten());
                 }
                 if let Some((path, rec)) = self.recorder.as_mut() {
-                    match rec.log_step(&self.model, &report) {
+                    match rec.write(&self.model, &report) {
                         Ok(()) => self.recorded_steps += 1,
                         Err(e) => {
                             self.message = Some(format!("recording to {} stopped: {e:#}", path.display()));
@@ -482,7 +476,7 @@ impl State {
     }
 
     fn stop_recording(&mut self) {
-        if let Some((path, rec)) = self.recorder.take()
+        if let Some((path, mut rec)) = self.recorder.take()
             && let Err(e) = rec.finish()
         {
             self.message = Some(format!("finishing the recording {} failed: {e:#}", path.display()));
