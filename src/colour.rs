@@ -78,7 +78,7 @@ impl ColourField {
     /// Whether the scene has this field (plastic fields need a yield law).
     pub fn available(self, model: &Model) -> bool {
         match self {
-            ColourField::YieldState | ColourField::PlasticStrain => model.swarm.history.has_plastic(),
+            ColourField::YieldState | ColourField::PlasticStrain => model.swarm().history.has_plastic(),
             _ => true,
         }
     }
@@ -126,11 +126,11 @@ impl ColourField {
 
 /// One value per particle of `field`, written into `out` (resized).
 pub fn particle_field(model: &Model, field: ColourField, out: &mut Vec<f32>) {
-    let n = model.swarm.len();
+    let n = model.swarm().len();
     out.resize(n, 0.0);
     if field == ColourField::Material {
         out.par_iter_mut()
-            .zip(&model.swarm.material)
+            .zip(&model.swarm().material)
             .for_each(|(o, &m)| *o = m as f32);
         return;
     }
@@ -143,12 +143,12 @@ pub fn particle_field(model: &Model, field: ColourField, out: &mut Vec<f32>) {
 /// Per particle: 1 when yielding this step, 0 otherwise (the recorder's
 /// class ids).
 pub fn yield_classes(model: &Model, out: &mut Vec<u16>) {
-    let h = &model.swarm.history;
+    let h = &model.swarm().history;
     out.clear();
     if h.has_plastic() {
         out.extend(h.plastic_fraction.iter().map(|&f| u16::from(f > 0.0)));
     } else {
-        out.resize(model.swarm.len(), 0);
+        out.resize(model.swarm().len(), 0);
     }
 }
 
@@ -370,8 +370,8 @@ impl Colouring {
                 }
             }
         };
-        let yielding = (self.field == ColourField::YieldState && model.swarm.history.has_plastic())
-            .then_some(model.swarm.history.plastic_fraction.as_slice());
+        let yielding = (self.field == ColourField::YieldState && model.swarm().history.has_plastic())
+            .then_some(model.swarm().history.plastic_fraction.as_slice());
         colourise(values, range, self.map, yielding, out);
         range
     }

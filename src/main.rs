@@ -429,16 +429,16 @@ impl Progress {
         Progress {
             bar,
             time_unit: scene.time_unit.clone(),
-            scene_yields: model.terms.plastic,
+            scene_yields: model.terms().plastic,
             first_yield: None,
-            probes: vec![ProbeError::default(); model.probes.len()],
+            probes: vec![ProbeError::default(); model.probes().len()],
         }
     }
 
     /// The summary lines of the probes, after the last step `r`.
     fn summary(&self, model: &Model, r: &StepReport) -> Vec<String> {
         let mut lines = Vec::new();
-        for (k, p) in model.probes.iter().enumerate() {
+        for (k, p) in model.probes().iter().enumerate() {
             let e = &self.probes[k];
             let mut line = match r.analytic[k] {
                 Some(a) => {
@@ -496,11 +496,13 @@ impl StepSink for Progress {
             let v = r.probes[k];
             if v.is_nan() && e.nan_from.is_none() {
                 // Once, when it starts: the CSV column reads NaN from here.
-                let why = vepic::probe::unreadable(model, &model.probes[k]).unwrap_or_else(|| "it reads NaN".into());
+                let why = vepic::probe::unreadable(model, &model.probes()[k]).unwrap_or_else(|| "it reads NaN".into());
                 bar.suspend(|| {
                     eprintln!(
                         "warning: step {} (t = {:.6e}): probe `{}` cannot be read from this step on: {why}",
-                        r.step, r.time, model.probes[k].name
+                        r.step,
+                        r.time,
+                        model.probes()[k].name
                     )
                 });
                 e.nan_from = Some((r.step, why));
@@ -514,7 +516,7 @@ impl StepSink for Progress {
             }
         }
         bar.set_position(r.step);
-        bar.set_message(format!("t = {:.4e} {} dt = {:.3e}", model.time, self.time_unit, r.dt));
+        bar.set_message(format!("t = {:.4e} {} dt = {:.3e}", model.time(), self.time_unit, r.dt));
         Ok(())
     }
 
@@ -580,14 +582,14 @@ fn run_scene(
     // outputs are closed properly before it is reported.
     let mut failure: Option<anyhow::Error> = None;
     loop {
-        if model.finished() || steps.is_some_and(|n| model.step_count >= n) {
+        if model.finished() || steps.is_some_and(|n| model.step_count() >= n) {
             break;
         }
         if STOP.load(Ordering::SeqCst) {
             failure = Some(
                 Interrupted {
-                    step: model.step_count,
-                    time: model.time,
+                    step: model.step_count(),
+                    time: model.time(),
                 }
                 .into(),
             );
@@ -626,11 +628,11 @@ fn run_scene(
         println!(
             "{}: {} steps to t = {:.6e} {} in {:.2} s ({:.2} ms per step)",
             scene.title,
-            model.step_count,
-            model.time,
+            model.step_count(),
+            model.time(),
             scene.time_unit,
             wall,
-            1e3 * wall / model.step_count.max(1) as f64
+            1e3 * wall / model.step_count().max(1) as f64
         );
         if let Some(r) = last {
             for line in progress.summary(&model, &r) {

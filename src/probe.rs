@@ -74,7 +74,7 @@ impl Quantity {
         matches!(
             self,
             Quantity::TauXx | Quantity::TauXz | Quantity::SqrtJ2 | Quantity::PlasticStrain | Quantity::PlasticFraction
-        ) || (self == Quantity::Pressure && model.swarm.history.has_pressure())
+        ) || (self == Quantity::Pressure && model.swarm().history.has_pressure())
     }
 }
 
@@ -131,9 +131,9 @@ impl Tracer {
 /// output time, [`crate::model`]: 0 in a viscous scene, `dt` in a
 /// visco-elastic one).
 pub fn evaluate_all(model: &Model, time: f64, surface_dt: f64) -> (Vec<f64>, Vec<Option<f64>>) {
-    let values = model.probes.iter().map(|p| evaluate(model, p, surface_dt)).collect();
+    let values = model.probes().iter().map(|p| evaluate(model, p, surface_dt)).collect();
     let analytic = model
-        .probes
+        .probes()
         .iter()
         .map(|p| {
             let a = p.analytic.as_ref()?;
@@ -156,7 +156,7 @@ pub fn evaluate_all(model: &Model, time: f64, surface_dt: f64) -> (Vec<f64>, Vec
 pub fn unreadable(model: &Model, probe: &Probe) -> Option<String> {
     match probe.site {
         Site::Tracer { index, .. } => {
-            let t = model.tracers.get(index)?;
+            let t = model.tracers().get(index)?;
             (!t.inside).then(|| {
                 format!(
                     "its tracer left the box (at ({:.4e}, {:.4e})) and is no longer followed",
@@ -165,7 +165,7 @@ pub fn unreadable(model: &Model, probe: &Probe) -> Option<String> {
             })
         }
         Site::Region { x, z } => {
-            let empty = model.swarm.in_rectangle(x, z).next().is_none();
+            let empty = model.swarm().in_rectangle(x, z).next().is_none();
             empty.then(|| "no particle is left in its region".to_string())
         }
         _ => None,
@@ -176,12 +176,12 @@ pub fn unreadable(model: &Model, probe: &Probe) -> Option<String> {
 /// the box: [`unreadable`] says why), with the free surface `surface_dt`
 /// after the model's time.
 pub fn evaluate(model: &Model, probe: &Probe, surface_dt: f64) -> f64 {
-    let mesh = &model.mesh;
+    let mesh = &model.mesh();
     match probe.site {
         Site::Surface { x0, x1 } => surface_value(model, probe.quantity, x0, x1, surface_dt),
         Site::Point { x, z } => point_value(model, probe.quantity, x, z),
         Site::Tracer { index, .. } => {
-            let t = &model.tracers[index];
+            let t = &model.tracers()[index];
             if t.inside {
                 point_value(model, probe.quantity, t.x, t.z)
             } else {
@@ -189,7 +189,7 @@ pub fn evaluate(model: &Model, probe: &Probe, surface_dt: f64) -> f64 {
             }
         }
         Site::Region { x, z } => {
-            let s = &model.swarm;
+            let s = &model.swarm();
             let mut sum = 0.0;
             let mut wsum = 0.0;
             for p in s.in_rectangle(x, z) {
@@ -204,9 +204,9 @@ pub fn evaluate(model: &Model, probe: &Probe, surface_dt: f64) -> f64 {
             if wsum > 0.0 { sum / wsum } else { f64::NAN }
         }
         Site::Domain => match probe.quantity {
-            Quantity::Vrms => vrms(mesh, &model.solution.velocity),
+            Quantity::Vrms => vrms(mesh, &model.solution().velocity),
             q => {
-                let s = &model.swarm;
+                let s = &model.swarm();
                 let mut sum = 0.0;
                 let mut wsum = 0.0;
                 for p in 0..s.len() {
@@ -227,7 +227,7 @@ pub fn evaluate(model: &Model, probe: &Probe, surface_dt: f64) -> f64 {
 /// Topography quantities along the free surface (NaN without one).
 fn surface_value(model: &Model, q: Quantity, x0: f64, x1: f64, surface_dt: f64) -> f64 {
     let h = &model.topography_after(surface_dt);
-    let xs = &model.mesh.xs;
+    let xs = &model.mesh().xs;
     if h.is_empty() {
         return f64::NAN;
     }
@@ -273,12 +273,12 @@ fn point_value(model: &Model, q: Quantity, x: f64, z: f64) -> f64 {
         Quantity::Z => return z,
         _ => {}
     }
-    let Some(loc) = model.mesh.locate(x, z) else {
+    let Some(loc) = model.mesh().locate(x, z) else {
         return f64::NAN;
     };
     if q.is_particle_quantity(model) {
         // The weighted mean of the element's particles.
-        let s = &model.swarm;
+        let s = &model.swarm();
         let r = s.cell_start[loc.element]..s.cell_start[loc.element + 1];
         let mut sum = 0.0;
         let mut wsum = 0.0;
@@ -298,8 +298,8 @@ fn point_value(model: &Model, q: Quantity, x: f64, z: f64) -> f64 {
 
 /// Quantities of the mesh fields at a location.
 fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
-    let mesh = &model.mesh;
-    let vel = &model.solution.velocity;
+    let mesh = &model.mesh();
+    let vel = &model.solution().velocity;
     match q {
         Quantity::Vx => mesh.interpolate_vector(vel, loc).0,
         Quantity::Vz => mesh.interpolate_vector(vel, loc).1,
@@ -307,7 +307,7 @@ fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
             let v = mesh.interpolate_vector(vel, loc);
             v.0.hypot(v.1)
         }
-        Quantity::Pressure => model.solution.pressure[loc.element],
+        Quantity::Pressure => model.solution().pressure[loc.element],
         Quantity::StrainRate => {
             let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(vel, loc));
             invariant(dxx, dxz)
@@ -319,7 +319,7 @@ fn field_value(model: &Model, q: Quantity, loc: Location) -> f64 {
 /// A quantity at particle `p` of the model's swarm (for colouring and
 /// recording every particle; probes average it over a site).
 pub fn particle_quantity(model: &Model, q: Quantity, p: usize) -> f64 {
-    let s = &model.swarm;
+    let s = &model.swarm();
     let loc = Location {
         element: s.element[p] as usize,
         xi: s.xi[p],
@@ -331,14 +331,14 @@ pub fn particle_quantity(model: &Model, q: Quantity, p: usize) -> f64 {
 /// A quantity at particle `p`.
 fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
     match q {
-        Quantity::X => return model.swarm.x[p],
-        Quantity::Z => return model.swarm.z[p],
+        Quantity::X => return model.swarm().x[p],
+        Quantity::Z => return model.swarm().z[p],
         _ => {}
     }
     if !q.is_particle_quantity(model) {
         return field_value(model, q, loc);
     }
-    let h = &model.swarm.history;
+    let h = &model.swarm().history;
     match q {
         Quantity::Pressure => return h.pressure[p],
         Quantity::PlasticStrain | Quantity::PlasticFraction if !h.has_plastic() => return 0.0,
@@ -353,13 +353,13 @@ fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
         // (eqs. 33–35), the law evaluated at the particle's position in the
         // current velocity and pressure (so `√J₂ ≤ τ_y` in a shear band;
         // reporting `2 η D̂` with the unyielded η put it far above yield).
-        let m = &model.materials[model.swarm.material[p] as usize];
-        let (dxx, dxz, _, _) = strain_rate(model.mesh.velocity_gradient(&model.solution.velocity, loc));
+        let m = &model.materials()[model.swarm().material[p] as usize];
+        let (dxx, dxz, _, _) = strain_rate(model.mesh().velocity_gradient(&model.solution().velocity, loc));
         let (txx, txz) = (2.0 * m.viscosity * dxx, 2.0 * m.viscosity * dxz);
         let lambda = m.yield_law.as_ref().map_or(1.0, |law| {
             let eps = if h.has_plastic() { h.plastic_strain[p] } else { 0.0 };
-            let ty = law.yield_stress(model.solution.pressure[loc.element], eps);
-            yield_scale(txx, txz, ty, m.viscosity, model.nonlinear.viscosity_floor)
+            let ty = law.yield_stress(model.solution().pressure[loc.element], eps);
+            yield_scale(txx, txz, ty, m.viscosity, model.nonlinear().viscosity_floor)
         });
         (lambda * txx, lambda * txz)
     };

@@ -370,7 +370,7 @@ impl Recorder {
 
     /// Names and colours of the scalar series (static, once).
     fn style_series(&self, model: &Model) -> Result<(), RecordError> {
-        for (k, (p, paths)) in model.probes.iter().zip(&self.probes).enumerate() {
+        for (k, (p, paths)) in model.probes().iter().zip(&self.probes).enumerate() {
             let line = |name: String, colour| rerun::SeriesLines::new().with_names([name]).with_colors([colour]);
             self.static_log(paths.value.clone(), &line(p.name.clone(), series_colour(k)))?;
             if let Some(a) = &paths.analytic {
@@ -412,7 +412,7 @@ impl Recorder {
         self.log("solver/times", &rerun::Scalars::new(ms))?;
         self.scalar("solver/step/dt", r.dt)?;
         self.scalar("solver/step/max_speed", r.max_speed)?;
-        self.scalar("solver/step/particles", model.swarm.len() as f64)?;
+        self.scalar("solver/step/particles", model.swarm().len() as f64)?;
         self.scalar("solver/step/added", r.population.added as f64)?;
         self.scalar("solver/step/removed", r.population.removed as f64)?;
         Ok(())
@@ -423,12 +423,12 @@ impl Recorder {
         // then keep the subset.
         colouring.apply(model, &mut self.values, &mut self.colours);
         yield_classes(model, &mut self.classes);
-        let n = model.swarm.len();
+        let n = model.swarm().len();
         let stride = match self.options.max_particles {
             Some(m) if m < n => n.div_ceil(m),
             _ => 1,
         };
-        let s = &model.swarm;
+        let s = &model.swarm();
         let positions: Vec<[f32; 2]> = (0..n).step_by(stride).map(|p| [s.x[p] as f32, s.z[p] as f32]).collect();
         let colours: Vec<Rgba32> = self
             .colours
@@ -438,7 +438,7 @@ impl Recorder {
             .collect();
         let classes: Vec<u16> = self.classes.iter().copied().step_by(stride).collect();
         // A disc of about the area each logged particle stands for.
-        let area = model.mesh.width() * model.mesh.height() / positions.len().max(1) as f64;
+        let area = model.mesh().width() * model.mesh().height() / positions.len().max(1) as f64;
         let radius = 0.5 * area.sqrt() as f32;
         self.log(
             "model/particles",
@@ -450,7 +450,7 @@ impl Recorder {
     }
 
     fn log_mesh(&self, model: &Model) -> Result<(), RecordError> {
-        let m = &model.mesh;
+        let m = &model.mesh();
         let [x0, x1] = m.x_range();
         let [z0, z1] = m.z_range();
         let (x0, x1, z0, z1) = (x0 as f32, x1 as f32, z0 as f32, z1 as f32);
@@ -477,8 +477,8 @@ impl Recorder {
     }
 
     fn log_velocity(&self, model: &Model) -> Result<(), RecordError> {
-        let m = &model.mesh;
-        let v = &model.solution.velocity;
+        let m = &model.mesh();
+        let v = &model.solution().velocity;
         if v.len() < 2 * m.n_nodes() {
             return Ok(());
         }

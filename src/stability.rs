@@ -125,7 +125,7 @@ pub fn run_cell(case: &Case, scheme: usize, deborah: f64, courant: f64) -> Cell 
     let mut bound: f64 = 0.0;
     let mut worst_error: f64 = 0.0;
     let mut peak: f64 = 0.0;
-    while !model.finished() && model.step_count < case.max_steps {
+    while !model.finished() && model.step_count() < case.max_steps {
         match model.step() {
             Ok(r) => {
                 if let Some((k, a)) = r.analytic.iter().enumerate().find_map(|(k, a)| a.map(|a| (k, a)))
@@ -156,7 +156,7 @@ pub fn run_cell(case: &Case, scheme: usize, deborah: f64, courant: f64) -> Cell 
             }
         }
     }
-    cell.steps = model.step_count;
+    cell.steps = model.step_count();
     if cell.status == "stable" {
         if !peak.is_finite() || peak > 2.0 * bound {
             cell.status = "unstable";

@@ -114,10 +114,10 @@ pub fn time_resolution(
     let times = sweep::median_times(&samples);
     let (equations, _, factor_nnz) = model.system_size();
     let factor_flops = model.factor_flops();
-    let floor_s = model.swarm.len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + factor_flops / rates.1;
+    let floor_s = model.swarm().len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + factor_flops / rates.1;
     Ok(BenchRow {
         resolution: n,
-        particles: model.swarm.len(),
+        particles: model.swarm().len(),
         equations,
         factor_nnz,
         factor_flops,

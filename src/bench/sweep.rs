@@ -425,7 +425,7 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
     let mut dts = Vec::new();
     let mut errors = AnalyticError::new();
     while !model.finished() {
-        anyhow::ensure!(model.step_count < MAX_STEPS, "more than {MAX_STEPS} steps");
+        anyhow::ensure!(model.step_count() < MAX_STEPS, "more than {MAX_STEPS} steps");
         let r = model.step().with_context(|| format!("running {}", scene.name))?;
         if let Some(a) = r.analytic[probe] {
             errors.add(r.probes[probe], a);
@@ -454,18 +454,18 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
         dt_e,
         status: "ok".into(),
         message: String::new(),
-        steps: model.step_count,
-        model_time: model.time,
+        steps: model.step_count(),
+        model_time: model.time(),
         error,
         times: median_times(timed),
         setup_s,
         time_to_solution_s,
-        particles: model.swarm.len(),
+        particles: model.swarm().len(),
         equations,
         matrix_nnz,
         factor_nnz,
         factor_flops: model.factor_flops(),
-        swarm_bytes: swarm_bytes(&model.swarm),
+        swarm_bytes: swarm_bytes(model.swarm()),
         // f64 values and usize row indices (faer's layout; a supernodal
         // factor stores fewer indices, so this is an upper bound for L).
         system_bytes: (matrix_nnz + factor_nnz) * 16,

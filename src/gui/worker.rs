@@ -410,7 +410,7 @@ impl State {
     fn reset_probes(&mut self) {
         self.probes = self
             .model
-            .probes
+            .probes()
             .iter()
             .map(|p| ProbeSeries {
                 name: p.name.clone(),
@@ -500,7 +500,7 @@ impl State {
         self.generation += 1;
         let t0 = Instant::now();
         let range = self.colouring.apply(&self.model, &mut self.values, &mut self.rgba);
-        let sw = &self.model.swarm;
+        let sw = &self.model.swarm();
         let instances: Vec<Instance> =
             sw.x.iter()
                 .zip(&sw.z)
@@ -511,8 +511,8 @@ impl State {
                 })
                 .collect();
         let colour_seconds = t0.elapsed().as_secs_f64();
-        let mesh = &self.model.mesh;
-        let v = &self.model.solution.velocity;
+        let mesh = &self.model.mesh();
+        let v = &self.model.solution().velocity;
         let every = |n: usize| (n / 24).max(1);
         let (si, sj) = (every(mesh.nx), every(mesh.nz));
         let mut arrows = Vec::new();
@@ -531,8 +531,8 @@ impl State {
             generation: self.generation,
             model_id: self.model_id,
             scene: self.scene.clone(),
-            step: self.model.step_count,
-            time: self.model.time,
+            step: self.model.step_count(),
+            time: self.model.time(),
             report: self.report.clone(),
             playing: self.playing,
             finished: self.model.finished(),
@@ -547,9 +547,9 @@ impl State {
             mesh_zs: mesh.zs.clone(),
             arrows,
             max_speed: self.model.max_speed(),
-            materials: self.model.materials.clone(),
-            elastic: self.model.elastic,
-            dt_max: self.model.time_control.dt_max,
+            materials: self.model.materials().to_vec(),
+            elastic: self.model.elastic(),
+            dt_max: self.model.time_control().dt_max,
             probes: self.probes.clone(),
             message: self.message.clone(),
             recording: self.recorder.as_ref().map(|(p, _)| p.clone()),

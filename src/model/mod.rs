@@ -135,24 +135,24 @@ pub struct StepReport {
 
 /// The running model.
 pub struct Model {
-    pub mesh: Mesh,
-    pub swarm: Swarm,
-    pub materials: Vec<Material>,
-    pub boundary: Boundary,
-    pub gravity: [f64; 2],
-    pub particles: ParticleSettings,
-    pub time_control: TimeControl,
-    pub terms: Terms,
-    pub elastic: Option<ElasticSettings>,
-    pub nonlinear: NonlinearSettings,
-    pub probes: Vec<Probe>,
-    pub tracers: Vec<Tracer>,
+    mesh: Mesh,
+    swarm: Swarm,
+    materials: Vec<Material>,
+    boundary: Boundary,
+    gravity: [f64; 2],
+    particles: ParticleSettings,
+    time_control: TimeControl,
+    terms: Terms,
+    elastic: Option<ElasticSettings>,
+    nonlinear: NonlinearSettings,
+    probes: Vec<Probe>,
+    tracers: Vec<Tracer>,
     /// Model time.
-    pub time: f64,
+    time: f64,
     /// Steps taken.
-    pub step_count: u64,
+    step_count: u64,
     /// The last solution (velocity at nodes, pressure per element).
-    pub solution: StokesSolution,
+    solution: StokesSolution,
     solver: StokesSolver,
     constraints: VelocityConstraints,
     coefficients: ElementCoefficients,
@@ -172,7 +172,7 @@ pub struct Model {
     previous_solution: StokesSolution,
     /// Displacement `h` of the free surface above the top line at each top
     /// node (empty without a free-surface top).
-    pub topography: Vec<f64>,
+    topography: Vec<f64>,
     /// The last step's solve time and nodal velocity, from which the
     /// advection's mid-step velocity is extrapolated (None: none to use).
     velocity_history: Option<(f64, Vec<f64>)>,
@@ -577,8 +577,8 @@ impl Model {
     pub fn terms(&self) -> &Terms {
         &self.terms
     }
-    pub fn elastic(&self) -> Option<&ElasticSettings> {
-        self.elastic.as_ref()
+    pub fn elastic(&self) -> Option<ElasticSettings> {
+        self.elastic
     }
     pub fn nonlinear(&self) -> &NonlinearSettings {
         &self.nonlinear

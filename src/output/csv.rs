@@ -37,7 +37,7 @@ impl CsvWriter {
         for stage in Stage::ALL {
             header.push_str(&format!(",{}_s", stage.name()));
         }
-        for p in &model.probes {
+        for p in model.probes() {
             header.push(',');
             header.push_str(&p.name);
             if p.analytic.is_some() {
@@ -69,7 +69,7 @@ impl CsvWriter {
             r.nonlinear.residual,
             u8::from(r.nonlinear.converged),
             r.nonlinear.yielding,
-            model.swarm.len(),
+            model.swarm().len(),
             r.population.added,
             r.population.removed,
             r.max_speed
@@ -77,7 +77,7 @@ impl CsvWriter {
         for (_, seconds) in r.times.iter() {
             row.push_str(&format!(",{seconds:.4e}"));
         }
-        for (k, p) in model.probes.iter().enumerate() {
+        for (k, p) in model.probes().iter().enumerate() {
             row.push_str(&format!(",{:.10e}", r.probes[k]));
             if p.analytic.is_some() {
                 match r.analytic[k] {

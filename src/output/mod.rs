@@ -11,7 +11,7 @@
 //!
 //! Each is handed the model and the report right after [`Model::step`]
 //! returned: the row of a step holds the state at the end of the step, at
-//! model time [`StepReport::time`] (= `model.time`), with `model.step_count
+//! model time [`StepReport::time`] (= `model.time()`), with `model.step_count()
 //! == report.step`. A sink writes its step through to disk before
 //! [`StepSink::write`] returns, so a run that fails or is stopped later keeps
 //! everything written before. [`check_outputs`] runs before any sink is

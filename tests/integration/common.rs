@@ -70,11 +70,11 @@ pub fn run_with_steps(
 ) -> Vec<StepReport> {
     let scene = load(name, overrides);
     let mut model = Model::new(scene.spec).expect("model");
-    let dt_e = model.elastic.expect("elastic").dt_e;
+    let dt_e = model.elastic().expect("elastic").dt_e;
     let mut reports = Vec::new();
     let mut k = 0;
     while !model.finished() {
-        model.time_control.dt_max = Some(steps(dt_e, k));
+        model.set_dt_max(Some(steps(dt_e, k))).expect("a positive step");
         let r = model.step().unwrap_or_else(|e| panic!("{name}: {e}"));
         each(&model, &r);
         reports.push(r);

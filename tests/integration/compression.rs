@@ -14,10 +14,10 @@ fn viscous_incompressible_matches_analytic_vx() {
     let p = max_relative_error(&reports, 1);
     assert!(p < 1e-6, "sample pressure max relative error {p}");
     // The box height followed the wall (RK2 of a constant velocity is exact).
-    assert!((model.mesh.height() - 0.5).abs() < 1e-12);
+    assert!((model.mesh().height() - 0.5).abs() < 1e-12);
     // Population control kept every element within its limits.
-    let pop = model.particles.population;
-    assert!(model.swarm.counts().all(|c| c >= pop.min && c <= pop.max));
+    let pop = model.particles().population;
+    assert!(model.swarm().counts().all(|c| c >= pop.min && c <= pop.max));
 }
 
 /// Compressible sample (ξ = 4e6, η = 1e6: Vx = 0.6 V x/H). Measured: max

@@ -44,7 +44,7 @@ fn layered_column_on_an_open_base_stays_at_rest() {
         let r = model.step().expect("step");
         worst = worst.max(r.max_speed);
     }
-    let h = model.topography.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let h = model.topography().iter().fold(0.0f64, |m, v| m.max(v.abs()));
     println!("max speed {worst:.2e}, topography {h:.2e}");
     // Round-off (the velocity scale ρ g H²/η is about 1): 4× and 20× the measured.
     assert!(worst < 1e-14, "max speed {worst:e}");

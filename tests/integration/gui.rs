@@ -191,7 +191,7 @@ struct CountingRecorder;
 
 impl StepSink for CountingRecorder {
     fn write(&mut self, model: &vepic::Model, report: &vepic::StepReport) -> vepic::Result<()> {
-        assert_eq!(model.step_count, report.step);
+        assert_eq!(model.step_count(), report.step);
         RECORDED.fetch_add(1, Ordering::SeqCst);
         Ok(())
     }

@@ -22,8 +22,8 @@ fn vep_buildup(scheme: &str, smoothing: bool, steps: impl Fn(usize) -> f64, end:
         |_, k| steps(k),
         |model, r| {
             assert!(r.nonlinear.converged, "{:?}", r.nonlinear);
-            let h = &model.swarm.history;
-            eps.push(h.plastic_strain.iter().sum::<f64>() / model.swarm.len() as f64);
+            let h = &model.swarm().history;
+            eps.push(h.plastic_strain.iter().sum::<f64>() / model.swarm().len() as f64);
         },
     );
     reports
@@ -136,7 +136,7 @@ fn vep_buildup_plastic_strain_matches_its_closed_form() {
 /// band: a least-squares line z(x) through the yielding particles with
 /// x > 0.15 (beyond the seed).
 fn band_angle(model: &Model) -> f64 {
-    let s = &model.swarm;
+    let s = &model.swarm();
     let h = &s.history;
     let pts: Vec<(f64, f64)> = (0..s.len())
         .filter(|&p| h.plastic_fraction[p] > 0.0 && s.x[p] > 0.15)
@@ -188,12 +188,12 @@ fn subduction_initiation_fails_and_one_plate_goes_under() {
     let (model, reports) = run("subduction-initiation.toml", &[]);
     assert!(reports.iter().all(|r| r.nonlinear.converged));
     let last = reports.last().unwrap();
-    let k = |name: &str| model.probes.iter().position(|p| p.name == name).unwrap();
+    let k = |name: &str| model.probes().iter().position(|p| p.name == name).unwrap();
     let (zl, zr) = (last.probes[k("z_left_plate")], last.probes[k("z_right_plate")]);
     println!("left plate at z = {zl:.3}, right plate at z = {zr:.3}");
     assert!(zr < zl - 0.08, "left {zl}, right {zr}");
-    let plate = model.materials.iter().position(|m| m.name == "plate").unwrap() as u16;
-    let s = &model.swarm;
+    let plate = model.materials().iter().position(|m| m.name == "plate").unwrap() as u16;
+    let s = &model.swarm();
     let eps: Vec<(f64, f64)> = (0..s.len())
         .filter(|&p| s.material[p] == plate)
         .map(|p| (s.history.plastic_strain[p], s.x[p]))
@@ -212,7 +212,7 @@ fn subduction_initiation_fails_and_one_plate_goes_under() {
 fn changed_yield_stress_acts_on_the_next_step() {
     let scene = load("stress-buildup.toml", &["materials.body.yield={ cohesion = 0.015 }"]);
     let mut model = Model::new(scene.spec).unwrap();
-    while model.time < 2.0 {
+    while model.time() < 2.0 {
         model.step().unwrap();
     }
     let change = vepic::model::MaterialChange {
@@ -240,12 +240,12 @@ fn viscous_plastic_stress_reported_on_the_yield_surface() {
     for _ in 0..3 {
         model.step().unwrap();
     }
-    let floor = model.nonlinear.viscosity_floor;
+    let floor = model.nonlinear().viscosity_floor;
     let mut on_surface = 0;
     let mut worst: f64 = f64::NEG_INFINITY;
     let mut unyielded: f64 = 0.0;
-    for p in 0..model.swarm.len() {
-        let m = &model.materials[model.swarm.material[p] as usize];
+    for p in 0..model.swarm().len() {
+        let m = &model.materials()[model.swarm().material[p] as usize];
         let Some(law) = &m.yield_law else { continue };
         let j2 = particle_quantity(&model, Quantity::SqrtJ2, p);
         let rate = particle_quantity(&model, Quantity::StrainRate, p);

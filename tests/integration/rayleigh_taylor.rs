@@ -43,10 +43,10 @@ fn peak_rms_velocity_matches_van_keken() {
     // The light material's area is conserved by the incompressible flow
     // (particle weights sum to the element areas; the light layer's share
     // moves only through population control). Measured drift −0.07 %.
-    let light = model.materials.iter().position(|m| m.name == "light").unwrap() as u16;
-    let area: f64 = (0..model.swarm.len())
-        .filter(|&p| model.swarm.material[p] == light)
-        .map(|p| model.swarm.weight[p])
+    let light = model.materials().iter().position(|m| m.name == "light").unwrap() as u16;
+    let area: f64 = (0..model.swarm().len())
+        .filter(|&p| model.swarm().material[p] == light)
+        .map(|p| model.swarm().weight[p])
         .sum();
     let initial = 0.2 * 0.9142;
     println!("light area {area:.5e} against {initial:.5e}");

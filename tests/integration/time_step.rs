@@ -33,7 +33,7 @@ fn steps(scene: Scene, n: usize) -> (Model, Vec<StepReport>) {
 
 /// Every step keeps within the Courant limit of the solve it moves with.
 fn assert_courant(model: &Model, reports: &[StepReport]) {
-    let limit = |v: f64| model.time_control.courant * model.mesh.min_spacing() / v;
+    let limit = |v: f64| model.time_control().courant * model.mesh().min_spacing() / v;
     for r in reports {
         assert!(
             r.dt <= (1.0 + COURANT_TOLERANCE) * limit(r.max_speed) * (1.0 + 1e-12),

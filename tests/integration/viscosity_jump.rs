@@ -52,10 +52,10 @@ dt_max = 1e-3
         }
     };
     let mut worst: f64 = 0.0;
-    for k in 0..model.mesh.n_nodes() {
-        let (_, z) = model.mesh.node_position(k);
-        worst = worst.max((model.solution.velocity[2 * k] - exact(z)).abs());
-        worst = worst.max(model.solution.velocity[2 * k + 1].abs());
+    for k in 0..model.mesh().n_nodes() {
+        let (_, z) = model.mesh().node_position(k);
+        worst = worst.max((model.solution().velocity[2 * k] - exact(z)).abs());
+        worst = worst.max(model.solution().velocity[2 * k + 1].abs());
     }
     (model, worst)
 }
