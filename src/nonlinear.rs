@@ -100,13 +100,21 @@ pub fn picard(
             break;
         }
         previous.clone_from(&problem.iterate().velocity);
-        stokes = problem.solve(&system)?;
-        if it + 1 < max_it {
-            system = problem.assemble();
-        }
+        stokes = picard_step(problem, &mut system, it + 1 == max_it)?;
         nl.end_iteration(it, problem.iterate(), &previous);
     }
     Ok((stokes, nl))
+}
+
+/// One evaluation of the Picard map: solves `system` into the iterate and,
+/// unless it was the `last` iteration, assembles the system at the new
+/// iterate (the one the next convergence check and solve use).
+fn picard_step(problem: &mut impl NonlinearProblem, system: &mut Assembled, last: bool) -> Result<StokesStats> {
+    let stokes = problem.solve(system)?;
+    if !last {
+        *system = problem.assemble();
+    }
+    Ok(stokes)
 }
 
 /// Anderson-accelerated Picard with `depth` previous iterates: the solve
@@ -159,7 +167,7 @@ pub fn picard_newton(
             break;
         }
         problem.iterate().pack_into(&mut x);
-        let mut picard_step = true;
+        let mut picard = true;
         if it > 0 {
             let r_k = nl.residual;
             let tangent = problem.assemble_newton();
@@ -170,7 +178,7 @@ pub fn picard_newton(
                 problem.iterate().unpack_between(&x, &newton, alpha);
                 system = problem.assemble();
                 if problem.residual(&system) <= (1.0 - ARMIJO * alpha) * r_k {
-                    picard_step = false;
+                    picard = false;
                     break;
                 }
                 if alpha < MIN_LINE_SEARCH_STEP {
@@ -178,18 +186,15 @@ pub fn picard_newton(
                 }
                 alpha *= 0.5;
             }
-            nl.line_search.push(if picard_step { 0.0 } else { alpha });
-            if picard_step {
+            nl.line_search.push(if picard { 0.0 } else { alpha });
+            if picard {
                 // No decrease along the Newton direction: a Picard step from x_k.
                 problem.iterate().unpack(&x);
                 system = problem.assemble();
             }
         }
-        if picard_step {
-            stokes = problem.solve(&system)?;
-            if it + 1 < max_it {
-                system = problem.assemble();
-            }
+        if picard {
+            stokes = picard_step(problem, &mut system, it + 1 == max_it)?;
         }
         let n_vel = problem.iterate().velocity.len();
         nl.end_iteration(it, problem.iterate(), &x[..n_vel]);
