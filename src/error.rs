@@ -83,11 +83,12 @@ pub enum Error {
     /// term the model does not have.
     #[error("{0}")]
     Parameter(String),
-    /// A Rerun recording failed (feature `rerun`); its own error, which
-    /// names the file.
-    #[cfg(feature = "rerun")]
-    #[error(transparent)]
-    Record(#[from] crate::record::RecordError),
+    /// An output sink failed in a way of its own (the Rerun recorder,
+    /// `record::RecordError`, feature `rerun`): its message, which names the file,
+    /// and whether it is the user's input (a path, an option). Carried as
+    /// text so this bottom layer does not depend on the sinks above it.
+    #[error("{message}")]
+    Sink { message: String, input: bool },
     /// A step failed.
     #[error("step {step} (t = {time:.6e}), {phase}: {message}")]
     Run {
@@ -107,8 +108,7 @@ impl Error {
             | Error::Create { .. }
             | Error::Output { .. }
             | Error::Parameter(_) => true,
-            #[cfg(feature = "rerun")]
-            Error::Record(e) => e.is_input_error(),
+            Error::Sink { input, .. } => *input,
             Error::Write { .. } | Error::Run { .. } => false,
         }
     }

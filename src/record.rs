@@ -120,6 +120,15 @@ impl RecordError {
     }
 }
 
+impl From<RecordError> for crate::Error {
+    fn from(e: RecordError) -> Self {
+        crate::Error::Sink {
+            input: e.is_input_error(),
+            message: e.to_string(),
+        }
+    }
+}
+
 /// Entity paths of one probe.
 struct ProbePaths {
     value: EntityPath,
