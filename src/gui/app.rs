@@ -9,7 +9,7 @@ use eframe::egui::{self, Key, Rect};
 
 use super::settings::Settings;
 use super::view::{self, Overlays, ViewTransform};
-use super::worker::{Command, Frame, Worker};
+use super::worker::{Command, PublishedFrame, Worker};
 use super::{DEFAULT_SCENE_NAME, DEFAULT_SCENE_TEXT, RecorderFactory, Startup, controls, plots};
 use crate::colour::Colouring;
 use crate::material::Material;
@@ -32,7 +32,7 @@ pub struct Edit {
 /// The window's state on the UI thread.
 pub struct VepicApp {
     pub(crate) worker: Worker,
-    pub(crate) frame: Arc<Frame>,
+    pub(crate) frame: Arc<PublishedFrame>,
     pub settings: Settings,
     pub(crate) colouring: Colouring,
     pub(crate) selected: usize,
@@ -141,7 +141,7 @@ impl VepicApp {
     }
 
     /// The latest frame the UI shows.
-    pub fn frame(&self) -> &Arc<Frame> {
+    pub fn frame(&self) -> &Arc<PublishedFrame> {
         &self.frame
     }
 
@@ -165,7 +165,7 @@ impl VepicApp {
 
     /// Waits until the worker has published a frame satisfying `pred`, and
     /// shows it from then on.
-    pub fn wait_for(&mut self, timeout: Duration, pred: impl Fn(&Frame) -> bool) -> bool {
+    pub fn wait_for(&mut self, timeout: Duration, pred: impl Fn(&PublishedFrame) -> bool) -> bool {
         match self.worker.wait_for(timeout, pred) {
             Some(f) => {
                 self.frame = f;

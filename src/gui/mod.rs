@@ -1,7 +1,7 @@
 //! The interactive window (feature `gui`): eframe + egui on wgpu.
 //!
 //! The stepper runs on a worker thread ([`worker`]); after every batch of
-//! steps it publishes an immutable [`worker::Frame`] (particle positions and
+//! steps it publishes an immutable [`worker::PublishedFrame`] (particle positions and
 //! colours packed for the GPU, the last step report, probe history) behind a
 //! mutex, and the UI only clones the `Arc` of the latest one, so no frame
 //! ever waits on a solve. The UI talks back through a command channel

@@ -12,7 +12,7 @@ use bytemuck::{Pod, Zeroable};
 use eframe::egui_wgpu::wgpu::util::DeviceExt as _;
 use eframe::egui_wgpu::{self, CallbackResources, CallbackTrait, ScreenDescriptor, wgpu};
 
-use super::worker::Frame;
+use super::worker::PublishedFrame;
 
 /// One particle as the GPU reads it.
 #[repr(C)]
@@ -160,7 +160,7 @@ fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
 
 /// One frame's draw: the snapshot to show and the view transform.
 pub struct ParticleCallback {
-    pub frame: Arc<Frame>,
+    pub frame: Arc<PublishedFrame>,
     /// World point at the view centre.
     pub centre: [f64; 2],
     /// Points per world unit.

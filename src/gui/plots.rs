@@ -4,10 +4,10 @@
 use eframe::egui;
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints};
 
-use super::worker::Frame;
+use super::worker::PublishedFrame;
 
 /// Probe values (left) and relative errors against the analytic curves (right).
-pub fn show(ui: &mut egui::Ui, frame: &Frame) {
+pub fn show(ui: &mut egui::Ui, frame: &PublishedFrame) {
     if frame.probes.is_empty() {
         ui.label("This scene has no probes.");
         return;

@@ -6,7 +6,7 @@ use eframe::egui::{self, Color32, Pos2, Rect, Sense, Stroke, Vec2, pos2, vec2};
 use eframe::egui_wgpu;
 
 use super::particles::ParticleCallback;
-use super::worker::Frame;
+use super::worker::PublishedFrame;
 use crate::colour::{ColourField, ColourMap, Range, YIELDING};
 
 /// World-to-screen transform: `screen = rect.center + (world − centre) · zoom`, z up.
@@ -70,7 +70,7 @@ pub struct Overlays {
 }
 
 /// Draws the view into the rest of `ui`; returns its rectangle (for screenshots).
-pub fn show(ui: &mut egui::Ui, frame: &Arc<Frame>, view: &mut ViewTransform, overlays: Overlays) -> Rect {
+pub fn show(ui: &mut egui::Ui, frame: &Arc<PublishedFrame>, view: &mut ViewTransform, overlays: Overlays) -> Rect {
     let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
     let (x0, x1) = (
         frame.mesh_xs.first().copied().unwrap_or(0.0),
@@ -172,7 +172,7 @@ fn fmt(v: f64) -> String {
 }
 
 /// Colour bar with field name and units in the view's top-right corner.
-fn colour_bar(ui: &egui::Ui, view: Rect, frame: &Frame) {
+fn colour_bar(ui: &egui::Ui, view: Rect, frame: &PublishedFrame) {
     let painter = ui.painter_at(view);
     let c = &frame.colouring;
     let font = egui::FontId::proportional(12.0);

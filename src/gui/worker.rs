@@ -1,5 +1,5 @@
 //! The stepper's thread: owns the [`Model`], takes [`Command`]s, publishes
-//! [`Frame`]s.
+//! [`PublishedFrame`]s.
 //!
 //! The UI never touches the model. Everything it shows comes from the
 //! latest frame, which the worker replaces (one `Arc` swap under a mutex)
@@ -92,11 +92,11 @@ impl ProbeSeries {
 }
 
 /// What the window shows, as the worker last published it.
-pub struct Frame {
+pub struct PublishedFrame {
     /// Increases with every published frame.
     pub generation: u64,
     /// Increases whenever the model is rebuilt (load, reset): the UI then
-    /// re-reads parameters from [`Frame::materials`].
+    /// re-reads parameters from [`PublishedFrame::materials`].
     pub model_id: u64,
     pub scene: Arc<Scene>,
     pub step: u64,
@@ -131,7 +131,7 @@ pub struct Frame {
 }
 
 struct Shared {
-    latest: Mutex<Arc<Frame>>,
+    latest: Mutex<Arc<PublishedFrame>>,
     ctx: Mutex<Option<eframe::egui::Context>>,
 }
 
@@ -205,7 +205,7 @@ impl Worker {
     }
 
     /// The latest published frame.
-    pub fn latest(&self) -> Arc<Frame> {
+    pub fn latest(&self) -> Arc<PublishedFrame> {
         match self.shared.latest.lock() {
             Ok(f) => f.clone(),
             Err(p) => p.into_inner().clone(),
@@ -220,7 +220,7 @@ impl Worker {
 
     /// Waits until the latest frame satisfies `pred` (tests, scripted runs);
     /// `None` after `timeout`.
-    pub fn wait_for(&self, timeout: Duration, pred: impl Fn(&Frame) -> bool) -> Option<Arc<Frame>> {
+    pub fn wait_for(&self, timeout: Duration, pred: impl Fn(&PublishedFrame) -> bool) -> Option<Arc<PublishedFrame>> {
         let t0 = Instant::now();
         loop {
             let f = self.latest();
@@ -502,7 +502,7 @@ impl State {
         }
     }
 
-    fn frame(&mut self) -> Frame {
+    fn frame(&mut self) -> PublishedFrame {
         self.generation += 1;
         let t0 = Instant::now();
         let range = self.colouring.apply(&self.model, &mut self.values, &mut self.rgba);
@@ -533,7 +533,7 @@ impl State {
                 arrows.push([x as f32, z as f32, vx as f32, vz as f32]);
             }
         }
-        Frame {
+        PublishedFrame {
             generation: self.generation,
             model_id: self.model_id,
             scene: self.scene.clone(),

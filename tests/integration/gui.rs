@@ -31,7 +31,7 @@ fn harness(app: VepicApp) -> Harness<'static, VepicApp> {
 
 /// Runs frames until the worker's frame satisfies `pred` (then one more so
 /// the UI shows it).
-fn wait(h: &mut Harness<'_, VepicApp>, what: &str, pred: impl Fn(&vepic::gui::worker::Frame) -> bool) {
+fn wait(h: &mut Harness<'_, VepicApp>, what: &str, pred: impl Fn(&vepic::gui::worker::PublishedFrame) -> bool) {
     h.run_steps(1);
     assert!(h.state_mut().wait_for(WAIT, pred), "timed out waiting for {what}");
     h.run_steps(1);
