@@ -1,17 +1,32 @@
 //! The interactive window (feature `gui`): eframe + egui on wgpu.
 //!
 //! The stepper runs on a worker thread ([`worker`]); after every batch of
-//! steps it publishes an immutable [`worker::PublishedFrame`] (particle positions and
-//! colours packed for the GPU, the last step report, probe history) behind a
-//! mutex, and the UI only clones the `Arc` of the latest one, so no frame
-//! ever waits on a solve. The UI talks back through a command channel
-//! (play, step, parameter changes, scene loads). Particles are drawn by one
-//! instanced draw call in an egui-wgpu paint callback ([`particles`]).
+//! steps it publishes an immutable [`worker::PublishedFrame`] (particle
+//! positions and colours packed for the GPU, the last step report, probe
+//! history) behind a mutex, and the UI only clones the `Arc` of the latest
+//! one, so no frame ever waits on a solve. The UI talks back through a
+//! command channel (play, step, parameter changes, scene loads). Particles
+//! are drawn by one instanced draw call in an egui-wgpu paint callback
+//! ([`particles`]).
+//!
+//! Who owns what:
+//! - [`worker`]'s thread: the [`crate::Model`], the recorder, probe histories and messages.
+//! - [`VepicApp`]: the worker handle, the latest frame, the settings no panel owns (the last scene); it lays the panels out and forwards their commands.
+//! - [`panels::ScenePanel`]: the scene files, the typed "open file…" path and `--set` overrides.
+//! - [`panels::RunPanel`]: the pacing (steps/frame, max steps/s); play, step, reset and their hotkeys.
+//! - [`panels::ColourPanel`]: the chosen colouring (field, map, log, fixed limits).
+//! - [`panels::MaterialPanel`]: the selected material, its edited copies and the model's values at load.
+//! - [`panels::TimePanel`]: the edited dt cap and dt_e and the centres of their slider ranges.
+//! - [`panels::ViewPanel`]: mesh/arrow/probe-plot switches, particle size, pan and zoom, screenshots.
+//! - [`panels::RecordPanel`]: the recording's file name; whether the build can record.
+//! - [`panels::MessageBar`]: nothing (the failure message comes with the frame).
+//! - [`panels::StatusBar`]: the UI's own smoothed timings; whether wall-clock timings show.
+//! - [`plots`]: nothing (the probe plot is drawn from the frame's probe histories).
 //!
 //! The core library never imports this module.
 
 pub mod app;
-pub mod controls;
+pub mod panels;
 pub mod particles;
 pub mod plots;
 pub mod settings;

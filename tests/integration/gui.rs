@@ -23,6 +23,11 @@ fn app(name: &str, overrides: &[&str], recorder: Option<vepic::gui::RecorderFact
     VepicApp::from_scene(load(name, overrides), Settings::default(), recorder).expect("app")
 }
 
+/// The app started with `settings` (what a previous session saved).
+fn app_with(name: &str, overrides: &[&str], settings: Settings) -> VepicApp {
+    VepicApp::from_scene(load(name, overrides), settings, None).expect("app")
+}
+
 fn harness(app: VepicApp) -> Harness<'static, VepicApp> {
     Harness::builder()
         .with_size(egui::vec2(1280.0, 860.0))
@@ -160,7 +165,7 @@ fn gui_bad_scene_shows_error_and_keeps_running() {
     let mut h = harness(app("compression-viscous.toml", SMALL, None));
     h.run_steps(2);
     let title = h.state().frame().scene.title.clone();
-    h.state_mut().open_path = bad.display().to_string();
+    h.state_mut().scene.open_path = bad.display().to_string();
     h.run_steps(1);
     h.get_by_label("Open").click();
     wait(&mut h, "the error", |f| f.message.is_some());
@@ -262,9 +267,12 @@ fn stepped(h: &mut Harness<'_, VepicApp>, steps: u64) {
 /// is also the README's picture (assets/window.png).
 #[test]
 fn gui_snapshot_subduction() {
-    let mut a = app("subduction-initiation.toml", &["mesh.nx=64", "mesh.nz=32"], None);
-    a.hide_timings = true;
-    a.settings.show_arrows = true;
+    let settings = Settings {
+        show_arrows: true,
+        ..Settings::default()
+    };
+    let mut a = app_with("subduction-initiation.toml", &["mesh.nx=64", "mesh.nz=32"], settings);
+    a.status.hide_timings = true;
     let mut h = wgpu_harness(a, egui::vec2(1280.0, 800.0));
     h.run_steps(2);
     stepped(&mut h, 3);
@@ -281,9 +289,12 @@ fn gui_snapshot_subduction() {
 /// two colourings (a renderer that drew nothing would give the same image).
 #[test]
 fn gui_snapshot_colourings_differ() {
-    let mut a = app("compression-viscous.toml", SMALL, None);
-    a.hide_timings = true;
-    a.settings.show_plot = false;
+    let settings = Settings {
+        show_plot: false,
+        ..Settings::default()
+    };
+    let mut a = app_with("compression-viscous.toml", SMALL, settings);
+    a.status.hide_timings = true;
     let mut h = wgpu_harness(a, egui::vec2(900.0, 600.0));
     h.run_steps(2);
     stepped(&mut h, 2);
@@ -307,8 +318,11 @@ fn gui_snapshot_colourings_differ() {
 #[test]
 #[ignore]
 fn gui_frame_time_250k_particles() {
-    let mut a = app("subduction-initiation.toml", &["particles.per_cell=32"], None);
-    a.settings.show_plot = false;
+    let settings = Settings {
+        show_plot: false,
+        ..Settings::default()
+    };
+    let a = app_with("subduction-initiation.toml", &["particles.per_cell=32"], settings);
     let n = a.frame().instances.len();
     assert!(n >= 250_000, "{n} particles");
     let mut h = wgpu_harness(a, egui::vec2(1440.0, 900.0));
@@ -493,4 +507,26 @@ fn gui_failing_recorder_stops_with_message() {
     assert!(f.recording.is_none());
     let msg = f.message.clone().unwrap_or_default();
     assert!(msg.contains("stopped") && msg.contains("disk full"), "{msg}");
+}
+
+/// What the panels persist comes back in the settings the window saves.
+#[test]
+fn gui_settings_come_back_from_the_panels() {
+    let settings = Settings {
+        show_mesh: true,
+        steps_per_frame: 3,
+        record_path: "elsewhere.rrd".into(),
+        ..Settings::default()
+    };
+    let mut h = harness(app_with("compression-viscous.toml", SMALL, settings));
+    h.run_steps(2);
+    h.get_by_label(ColourField::Pressure.label()).click();
+    wait(&mut h, "pressure colouring", |f| {
+        f.colouring.field == ColourField::Pressure
+    });
+    let s = h.state().settings();
+    assert!(s.show_mesh && s.show_plot && !s.show_arrows);
+    assert_eq!(s.steps_per_frame, 3);
+    assert_eq!(s.record_path, "elsewhere.rrd");
+    assert_eq!(s.colour_field, ColourField::Pressure.name());
 }
