@@ -10,7 +10,7 @@
 //! ([`particles`]).
 //!
 //! Who owns what:
-//! - [`worker`]'s thread: the [`crate::Model`], the recorder, probe histories and messages.
+//! - [`worker`]'s thread: the [`crate::Model`], the recorder, probe histories, messages and the last step warning.
 //! - [`VepicApp`]: the worker handle, the latest frame, the settings no panel owns (the last scene); it lays the panels out and forwards their commands.
 //! - [`panels::ScenePanel`]: the scene files, the typed "open file…" path and `--set` overrides.
 //! - [`panels::RunPanel`]: the pacing (steps/frame, max steps/s); play, step, reset and their hotkeys.
@@ -19,7 +19,7 @@
 //! - [`panels::TimePanel`]: the edited dt cap and dt_e and the centres of their slider ranges.
 //! - [`panels::ViewPanel`]: mesh/arrow/probe-plot switches, particle size, pan and zoom, screenshots.
 //! - [`panels::RecordPanel`]: the recording's file name; whether the build can record.
-//! - [`panels::MessageBar`]: nothing (the failure message comes with the frame).
+//! - [`panels::MessageBar`]: nothing (the failure message and the step warning come with the frame).
 //! - [`panels::StatusBar`]: the UI's own smoothed timings; whether wall-clock timings show.
 //! - [`plots`]: nothing (the probe plot is drawn from the frame's probe histories).
 //!

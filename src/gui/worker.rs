@@ -58,6 +58,8 @@ pub enum Command {
     StopRecording,
     /// Drop the message of the last failure.
     ClearMessage,
+    /// Drop the last step warning.
+    ClearWarning,
 }
 
 /// One probe's history.
@@ -123,6 +125,11 @@ pub struct PublishedFrame {
     pub probes: Vec<ProbeSeries>,
     /// The last failure (scene load, step, recorder), shown until cleared.
     pub message: Option<String>,
+    /// The last step's warning that was accepted (nonlinear iteration not
+    /// converged, pressure iteration stalled: [`crate::model::NonlinearStats::warning`]),
+    /// with its step and time as the command line prints it; shown until
+    /// cleared or the model is rebuilt.
+    pub warning: Option<String>,
     pub recording: Option<PathBuf>,
     /// Steps the recorder has taken.
     pub recorded_steps: u64,
@@ -165,6 +172,7 @@ impl Worker {
             report: None,
             probes: Vec::new(),
             message: None,
+            warning: None,
             broken: false,
             steps_per_frame: 1,
             max_rate: 0.0,
@@ -259,6 +267,7 @@ struct State {
     report: Option<StepReport>,
     probes: Vec<ProbeSeries>,
     message: Option<String>,
+    warning: Option<String>,
     /// A step panicked: the model may be inconsistent until reset.
     broken: bool,
     steps_per_frame: u32,
@@ -385,6 +394,7 @@ impl State {
             Command::StartRecording(path) => self.start_recording(path),
             Command::StopRecording => self.stop_recording(),
             Command::ClearMessage => self.message = None,
+            Command::ClearWarning => self.warning = None,
         }
     }
 
@@ -399,6 +409,7 @@ impl State {
                 self.broken = false;
                 self.playing = false;
                 self.message = None;
+                self.warning = None;
                 if !self.colouring.field.available(&self.model) {
                     self.colouring = Colouring::new(ColourField::SqrtJ2);
                 }
@@ -433,6 +444,9 @@ impl State {
         let result = catch_unwind(AssertUnwindSafe(|| self.model.step()));
         match result {
             Ok(Ok(report)) => {
+                if let Some(w) = &report.nonlinear.warning {
+                    self.warning = Some(format!("step {} (t = {:.6e}): {w}", report.step, report.time));
+                }
                 for (i, s) in self.probes.iter_mut().enumerate() {
                     s.times.push(report.time);
                     s.values.push(report.probes.get(i).copied().unwrap_or(f64::NAN));
@@ -558,6 +572,7 @@ impl State {
             dt_max: self.model.time_control.dt_max,
             probes: self.probes.clone(),
             message: self.message.clone(),
+            warning: self.warning.clone(),
             recording: self.recorder.as_ref().map(|(p, _)| p.clone()),
             recorded_steps: self.recorded_steps,
             colour_seconds,

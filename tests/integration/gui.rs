@@ -509,6 +509,40 @@ fn gui_failing_recorder_stops_with_message() {
     assert!(msg.contains("stopped") && msg.contains("disk full"), "{msg}");
 }
 
+/// A step accepted short of its nonlinear tolerances shows the warning the
+/// command line prints, until it is dismissed or the scene reset.
+#[test]
+fn gui_step_warning_is_shown() {
+    let o = ["solver.max_nonlinear_iterations=3", "mesh.nx=48", "mesh.nz=12"];
+    let mut h = harness(app("spiegelman.toml", &o, None));
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("did not converge").is_none());
+    h.get_by_label("Step").click();
+    wait(&mut h, "the warning", |f| f.step == 1 && f.warning.is_some());
+    let f = h.state().frame().clone();
+    let w = f.warning.clone().unwrap_or_default();
+    assert!(
+        w.starts_with("step 1 (t = ") && w.contains("did not converge in 3 iterations"),
+        "{w}"
+    );
+    assert!(f.message.is_none(), "a warning is not a failure");
+    assert!(
+        h.query_by_label_contains("warning: step 1").is_some(),
+        "warning not shown"
+    );
+    // A rebuilt model starts without one.
+    h.key_press(Key::R);
+    wait(&mut h, "reset", |f| {
+        f.step == 0 && f.model_id == 1 && f.warning.is_none()
+    });
+    assert!(h.query_by_label_contains("did not converge").is_none());
+    h.get_by_label("Step").click();
+    wait(&mut h, "the warning again", |f| f.step == 1 && f.warning.is_some());
+    h.get_by_label("Dismiss").click();
+    wait(&mut h, "the warning dismissed", |f| f.warning.is_none());
+    assert!(h.query_by_label_contains("did not converge").is_none());
+}
+
 /// What the panels persist comes back in the settings the window saves.
 #[test]
 fn gui_settings_come_back_from_the_panels() {

@@ -1,5 +1,5 @@
-//! The message area above the model view: the last failure, with its
-//! Dismiss button.
+//! The message area above the model view: the last failure (red) and the
+//! last step warning (amber), each with its Dismiss button.
 
 use eframe::egui::{self, Color32, RichText};
 
@@ -21,6 +21,15 @@ impl MessageBar {
             };
             if bar.show(ui, msg) {
                 out.push(Command::ClearMessage);
+            }
+        }
+        if let Some(w) = &frame.warning {
+            let bar = Bar {
+                fill: Color32::from_rgb(80, 58, 12),
+                text: Color32::from_rgb(255, 214, 150),
+            };
+            if bar.show(ui, format!("warning: {w}")) {
+                out.push(Command::ClearWarning);
             }
         }
         out
