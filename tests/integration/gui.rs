@@ -11,6 +11,7 @@ use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 use vepic::colour::ColourField;
 use vepic::gui::settings::Settings;
+use vepic::gui::worker::Command;
 use vepic::gui::{StepRecorder, VepicApp};
 use vepic::scene::Scene;
 
@@ -507,6 +508,27 @@ fn gui_failing_recorder_stops_with_message() {
     assert!(f.recording.is_none());
     let msg = f.message.clone().unwrap_or_default();
     assert!(msg.contains("stopped") && msg.contains("disk full"), "{msg}");
+}
+
+/// A parameter change the model refuses is not applied and says why in
+/// the message area; the run goes on with the old value.
+#[test]
+fn gui_refused_change_shows_message() {
+    let mut h = harness(app("compression-viscoelastic.toml", SMALL, None));
+    h.run_steps(2);
+    let dt_e = h.state().frame().elastic.expect("elastic scene").dt_e;
+    h.state().worker().send(Command::SetDtE(-1.0));
+    wait(&mut h, "the refusal", |f| f.message.is_some());
+    let f = h.state().frame().clone();
+    let msg = f.message.clone().unwrap_or_default();
+    assert!(msg.contains("not applied") && msg.contains("dt_e"), "{msg}");
+    assert_eq!(f.elastic.map(|e| e.dt_e), Some(dt_e));
+    assert!(h.query_by_label_contains("the change was not applied").is_some());
+    h.get_by_label("Dismiss").click();
+    wait(&mut h, "the message dismissed", |f| f.message.is_none());
+    assert!(h.query_by_label_contains("the change was not applied").is_none());
+    h.get_by_label("Step").click();
+    wait(&mut h, "a step after the refusal", |f| f.step == 1);
 }
 
 /// A step accepted short of its nonlinear tolerances shows the warning the
