@@ -72,40 +72,8 @@ pub struct Overlays {
 /// Draws the view into the rest of `ui`; returns its rectangle (for screenshots).
 pub fn show(ui: &mut egui::Ui, frame: &Arc<PublishedFrame>, view: &mut ViewTransform, overlays: Overlays) -> Rect {
     let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
-    let (x0, x1) = (
-        frame.mesh_xs.first().copied().unwrap_or(0.0),
-        frame.mesh_xs.last().copied().unwrap_or(1.0),
-    );
-    let (z0, z1) = (
-        frame.mesh_zs.first().copied().unwrap_or(0.0),
-        frame.mesh_zs.last().copied().unwrap_or(1.0),
-    );
-    let resized = !view.moved && rect != view.last_rect;
-    view.last_rect = rect;
-    if view.fit || resized || response.double_clicked() || !view.zoom.is_finite() || view.zoom <= 0.0 {
-        view.fit_box(rect, [x0, x1], [z0, z1]);
-    }
-    if response.dragged() {
-        let d = response.drag_delta();
-        view.centre[0] -= (d.x / view.zoom) as f64;
-        view.centre[1] += (d.y / view.zoom) as f64;
-        view.moved |= d != Vec2::ZERO;
-    }
-    if response.hovered() {
-        let (scroll, pinch, pointer) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta(), i.pointer.hover_pos()));
-        let factor = pinch * (scroll / 200.0).exp();
-        if factor != 1.0
-            && let Some(p) = pointer
-        {
-            // Zoom about the pointer: the world point under it stays put.
-            let before = view.to_world(rect, p);
-            view.zoom = (view.zoom * factor).clamp(1e-12, 1e12);
-            let after = view.to_world(rect, p);
-            view.centre[0] += before[0] - after[0];
-            view.centre[1] += before[1] - after[1];
-            view.moved = true;
-        }
-    }
+    let (x0, x1, z0, z1) = bounds(frame);
+    navigate(ui, view, rect, &response, [x0, x1], [z0, z1]);
 
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 0.0, Color32::from_gray(18));
@@ -130,35 +98,88 @@ pub fn show(ui: &mut egui::Ui, frame: &Arc<PublishedFrame>, view: &mut ViewTrans
     ));
 
     if overlays.mesh {
-        let s = Stroke::new(0.5, Color32::from_white_alpha(70));
-        for &x in &frame.mesh_xs {
-            painter.line_segment([view.to_screen(rect, x, z0), view.to_screen(rect, x, z1)], s);
-        }
-        for &z in &frame.mesh_zs {
-            painter.line_segment([view.to_screen(rect, x0, z), view.to_screen(rect, x1, z)], s);
-        }
+        draw_mesh(&painter, view, rect, frame);
     }
     if overlays.arrows && frame.max_speed > 0.0 {
-        // The fastest node gets an arrow as long as the arrow spacing.
-        let cols = frame
-            .arrows
-            .iter()
-            .filter(|a| a[1] == frame.arrows[0][1])
-            .count()
-            .max(1);
-        let len = (x1 - x0) as f32 / cols as f32 * view.zoom;
-        let k = len / frame.max_speed as f32;
-        let s = Stroke::new(1.2, Color32::WHITE);
-        for a in &frame.arrows {
-            let p = view.to_screen(rect, a[0] as f64, a[1] as f64);
-            let v = vec2(a[2] * k, -a[3] * k);
-            if v.length() > 0.5 {
-                painter.arrow(p, v, s);
-            }
-        }
+        draw_arrows(&painter, view, rect, frame);
     }
     colour_bar(ui, rect, frame);
     rect
+}
+
+/// Fit (new scene, resize before any pan, double-click), drag to pan,
+/// scroll or pinch to zoom about the pointer.
+fn navigate(ui: &egui::Ui, view: &mut ViewTransform, rect: Rect, response: &egui::Response, x: [f64; 2], z: [f64; 2]) {
+    let resized = !view.moved && rect != view.last_rect;
+    view.last_rect = rect;
+    if view.fit || resized || response.double_clicked() || !view.zoom.is_finite() || view.zoom <= 0.0 {
+        view.fit_box(rect, x, z);
+    }
+    if response.dragged() {
+        let d = response.drag_delta();
+        view.centre[0] -= (d.x / view.zoom) as f64;
+        view.centre[1] += (d.y / view.zoom) as f64;
+        view.moved |= d != Vec2::ZERO;
+    }
+    if response.hovered() {
+        let (scroll, pinch, pointer) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta(), i.pointer.hover_pos()));
+        let factor = pinch * (scroll / 200.0).exp();
+        if factor != 1.0
+            && let Some(p) = pointer
+        {
+            // Zoom about the pointer: the world point under it stays put.
+            let before = view.to_world(rect, p);
+            view.zoom = (view.zoom * factor).clamp(1e-12, 1e12);
+            let after = view.to_world(rect, p);
+            view.centre[0] += before[0] - after[0];
+            view.centre[1] += before[1] - after[1];
+            view.moved = true;
+        }
+    }
+}
+
+/// The mesh lines (the mesh is rectilinear).
+fn draw_mesh(painter: &egui::Painter, view: &ViewTransform, rect: Rect, frame: &PublishedFrame) {
+    let (x0, x1, z0, z1) = bounds(frame);
+    let s = Stroke::new(0.5, Color32::from_white_alpha(70));
+    for &x in &frame.mesh_xs {
+        painter.line_segment([view.to_screen(rect, x, z0), view.to_screen(rect, x, z1)], s);
+    }
+    for &z in &frame.mesh_zs {
+        painter.line_segment([view.to_screen(rect, x0, z), view.to_screen(rect, x1, z)], s);
+    }
+}
+
+/// Velocity arrows on the worker's subsampled nodes.
+fn draw_arrows(painter: &egui::Painter, view: &ViewTransform, rect: Rect, frame: &PublishedFrame) {
+    let (x0, x1, _, _) = bounds(frame);
+    // The fastest node gets an arrow as long as the arrow spacing.
+    let cols = frame
+        .arrows
+        .iter()
+        .filter(|a| a[1] == frame.arrows[0][1])
+        .count()
+        .max(1);
+    let len = (x1 - x0) as f32 / cols as f32 * view.zoom;
+    let k = len / frame.max_speed as f32;
+    let s = Stroke::new(1.2, Color32::WHITE);
+    for a in &frame.arrows {
+        let p = view.to_screen(rect, a[0] as f64, a[1] as f64);
+        let v = vec2(a[2] * k, -a[3] * k);
+        if v.length() > 0.5 {
+            painter.arrow(p, v, s);
+        }
+    }
+}
+
+/// The box: first and last mesh lines.
+fn bounds(frame: &PublishedFrame) -> (f64, f64, f64, f64) {
+    (
+        frame.mesh_xs.first().copied().unwrap_or(0.0),
+        frame.mesh_xs.last().copied().unwrap_or(1.0),
+        frame.mesh_zs.first().copied().unwrap_or(0.0),
+        frame.mesh_zs.last().copied().unwrap_or(1.0),
+    )
 }
 
 fn fmt(v: f64) -> String {
