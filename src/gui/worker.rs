@@ -1,5 +1,5 @@
 //! The stepper's thread: owns the [`Model`], takes [`Command`]s, publishes
-//! [`Frame`]s.
+//! [`PublishedFrame`]s.
 //!
 //! The UI never touches the model. Everything it shows comes from the
 //! latest frame, which the worker replaces (one `Arc` swap under a mutex)
@@ -60,6 +60,8 @@ pub enum Command {
     StopRecording,
     /// Drop the message of the last failure.
     ClearMessage,
+    /// Drop the last step warning.
+    ClearWarning,
 }
 
 /// One probe's history.
@@ -86,11 +88,11 @@ impl ProbeSeries {
 }
 
 /// What the window shows, as the worker last published it.
-pub struct Frame {
+pub struct PublishedFrame {
     /// Increases with every published frame.
     pub generation: u64,
     /// Increases whenever the model is rebuilt (load, reset): the UI then
-    /// re-reads parameters from [`Frame::materials`].
+    /// re-reads parameters from [`PublishedFrame::materials`].
     pub model_id: u64,
     pub scene: Arc<Scene>,
     pub step: u64,
@@ -117,6 +119,11 @@ pub struct Frame {
     pub probes: Vec<ProbeSeries>,
     /// The last failure (scene load, step, recorder), shown until cleared.
     pub message: Option<String>,
+    /// The last step's warning that was accepted (nonlinear iteration not
+    /// converged, pressure iteration stalled: [`crate::model::NonlinearStats::warning`]),
+    /// with its step and time as the command line prints it; shown until
+    /// cleared or the model is rebuilt.
+    pub warning: Option<String>,
     pub recording: Option<PathBuf>,
     /// Steps the recorder has taken.
     pub recorded_steps: u64,
@@ -125,7 +132,7 @@ pub struct Frame {
 }
 
 struct Shared {
-    latest: Mutex<Arc<Frame>>,
+    latest: Mutex<Arc<PublishedFrame>>,
     ctx: Mutex<Option<eframe::egui::Context>>,
 }
 
@@ -159,6 +166,7 @@ impl Worker {
             report: None,
             probes: Vec::new(),
             message: None,
+            warning: None,
             broken: false,
             steps_per_frame: 1,
             max_rate: 0.0,
@@ -199,7 +207,7 @@ impl Worker {
     }
 
     /// The latest published frame.
-    pub fn latest(&self) -> Arc<Frame> {
+    pub fn latest(&self) -> Arc<PublishedFrame> {
         match self.shared.latest.lock() {
             Ok(f) => f.clone(),
             Err(p) => p.into_inner().clone(),
@@ -214,7 +222,7 @@ impl Worker {
 
     /// Waits until the latest frame satisfies `pred` (tests, scripted runs);
     /// `None` after `timeout`.
-    pub fn wait_for(&self, timeout: Duration, pred: impl Fn(&Frame) -> bool) -> Option<Arc<Frame>> {
+    pub fn wait_for(&self, timeout: Duration, pred: impl Fn(&PublishedFrame) -> bool) -> Option<Arc<PublishedFrame>> {
         let t0 = Instant::now();
         loop {
             let f = self.latest();
@@ -253,6 +261,7 @@ struct State {
     report: Option<StepReport>,
     probes: Vec<ProbeSeries>,
     message: Option<String>,
+    warning: Option<String>,
     /// A step panicked: the model may be inconsistent until reset.
     broken: bool,
     steps_per_frame: u32,
@@ -379,6 +388,7 @@ impl State {
             Command::StartRecording(path) => self.start_recording(path),
             Command::StopRecording => self.stop_recording(),
             Command::ClearMessage => self.message = None,
+            Command::ClearWarning => self.warning = None,
         }
     }
 
@@ -393,6 +403,7 @@ impl State {
                 self.broken = false;
                 self.playing = false;
                 self.message = None;
+                self.warning = None;
                 if !self.colouring.field.available(&self.model) {
                     self.colouring = Colouring::new(ColourField::SqrtJ2);
                 }
@@ -427,6 +438,9 @@ impl State {
         let result = catch_unwind(AssertUnwindSafe(|| self.model.step()));
         match result {
             Ok(Ok(report)) => {
+                if let Some(w) = &report.nonlinear.warning {
+                    self.warning = Some(format!("step {} (t = {:.6e}): {w}", report.step, report.time));
+                }
                 for (i, s) in self.probes.iter_mut().enumerate() {
                     s.times.push(report.time);
                     s.values.push(report.probes.get(i).copied().unwrap_or(f64::NAN));
@@ -496,7 +510,7 @@ impl State {
         }
     }
 
-    fn frame(&mut self) -> Frame {
+    fn frame(&mut self) -> PublishedFrame {
         self.generation += 1;
         let t0 = Instant::now();
         let range = self.colouring.apply(&self.model, &mut self.values, &mut self.rgba);
@@ -527,7 +541,7 @@ impl State {
                 arrows.push([x as f32, z as f32, vx as f32, vz as f32]);
             }
         }
-        Frame {
+        PublishedFrame {
             generation: self.generation,
             model_id: self.model_id,
             scene: self.scene.clone(),
@@ -552,6 +566,7 @@ impl State {
             dt_max: self.model.time_control().dt_max,
             probes: self.probes.clone(),
             message: self.message.clone(),
+            warning: self.warning.clone(),
             recording: self.recorder.as_ref().map(|(p, _)| p.clone()),
             recorded_steps: self.recorded_steps,
             colour_seconds,

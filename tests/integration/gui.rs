@@ -12,6 +12,7 @@ use egui_kittest::{Harness, SnapshotOptions};
 use vepic::colour::ColourField;
 use vepic::gui::VepicApp;
 use vepic::gui::settings::Settings;
+use vepic::gui::worker::Command;
 use vepic::output::StepSink;
 use vepic::scene::Scene;
 
@@ -24,6 +25,11 @@ fn app(name: &str, overrides: &[&str], recorder: Option<vepic::gui::RecorderFact
     VepicApp::from_scene(load(name, overrides), Settings::default(), recorder).expect("app")
 }
 
+/// The app started with `settings` (what a previous session saved).
+fn app_with(name: &str, overrides: &[&str], settings: Settings) -> VepicApp {
+    VepicApp::from_scene(load(name, overrides), settings, None).expect("app")
+}
+
 fn harness(app: VepicApp) -> Harness<'static, VepicApp> {
     Harness::builder()
         .with_size(egui::vec2(1280.0, 860.0))
@@ -32,7 +38,7 @@ fn harness(app: VepicApp) -> Harness<'static, VepicApp> {
 
 /// Runs frames until the worker's frame satisfies `pred` (then one more so
 /// the UI shows it).
-fn wait(h: &mut Harness<'_, VepicApp>, what: &str, pred: impl Fn(&vepic::gui::worker::Frame) -> bool) {
+fn wait(h: &mut Harness<'_, VepicApp>, what: &str, pred: impl Fn(&vepic::gui::worker::PublishedFrame) -> bool) {
     h.run_steps(1);
     assert!(h.state_mut().wait_for(WAIT, pred), "timed out waiting for {what}");
     h.run_steps(1);
@@ -161,7 +167,7 @@ fn gui_bad_scene_shows_error_and_keeps_running() {
     let mut h = harness(app("compression-viscous.toml", SMALL, None));
     h.run_steps(2);
     let title = h.state().frame().scene.title.clone();
-    h.state_mut().open_path = bad.display().to_string();
+    h.state_mut().scene.open_path = bad.display().to_string();
     h.run_steps(1);
     h.get_by_label("Open").click();
     wait(&mut h, "the error", |f| f.message.is_some());
@@ -263,9 +269,12 @@ fn stepped(h: &mut Harness<'_, VepicApp>, steps: u64) {
 /// is also the README's picture (assets/window.png).
 #[test]
 fn gui_snapshot_subduction() {
-    let mut a = app("subduction-initiation.toml", &["mesh.nx=64", "mesh.nz=32"], None);
-    a.hide_timings = true;
-    a.settings.show_arrows = true;
+    let settings = Settings {
+        show_arrows: true,
+        ..Settings::default()
+    };
+    let mut a = app_with("subduction-initiation.toml", &["mesh.nx=64", "mesh.nz=32"], settings);
+    a.status.hide_timings = true;
     let mut h = wgpu_harness(a, egui::vec2(1280.0, 800.0));
     h.run_steps(2);
     stepped(&mut h, 3);
@@ -282,9 +291,12 @@ fn gui_snapshot_subduction() {
 /// two colourings (a renderer that drew nothing would give the same image).
 #[test]
 fn gui_snapshot_colourings_differ() {
-    let mut a = app("compression-viscous.toml", SMALL, None);
-    a.hide_timings = true;
-    a.settings.show_plot = false;
+    let settings = Settings {
+        show_plot: false,
+        ..Settings::default()
+    };
+    let mut a = app_with("compression-viscous.toml", SMALL, settings);
+    a.status.hide_timings = true;
     let mut h = wgpu_harness(a, egui::vec2(900.0, 600.0));
     h.run_steps(2);
     stepped(&mut h, 2);
@@ -308,8 +320,11 @@ fn gui_snapshot_colourings_differ() {
 #[test]
 #[ignore]
 fn gui_frame_time_250k_particles() {
-    let mut a = app("subduction-initiation.toml", &["particles.per_cell=32"], None);
-    a.settings.show_plot = false;
+    let settings = Settings {
+        show_plot: false,
+        ..Settings::default()
+    };
+    let a = app_with("subduction-initiation.toml", &["particles.per_cell=32"], settings);
     let n = a.frame().instances.len();
     assert!(n >= 250_000, "{n} particles");
     let mut h = wgpu_harness(a, egui::vec2(1440.0, 900.0));
@@ -496,4 +511,81 @@ fn gui_failing_recorder_stops_with_message() {
     assert!(f.recording.is_none());
     let msg = f.message.clone().unwrap_or_default();
     assert!(msg.contains("stopped") && msg.contains("disk full"), "{msg}");
+}
+
+/// A parameter change the model refuses is not applied and says why in
+/// the message area; the run goes on with the old value.
+#[test]
+fn gui_refused_change_shows_message() {
+    let mut h = harness(app("compression-viscoelastic.toml", SMALL, None));
+    h.run_steps(2);
+    let dt_e = h.state().frame().elastic.expect("elastic scene").dt_e;
+    h.state().worker().send(Command::SetDtE(-1.0));
+    wait(&mut h, "the refusal", |f| f.message.is_some());
+    let f = h.state().frame().clone();
+    let msg = f.message.clone().unwrap_or_default();
+    assert!(msg.contains("not applied") && msg.contains("dt_e"), "{msg}");
+    assert_eq!(f.elastic.map(|e| e.dt_e), Some(dt_e));
+    assert!(h.query_by_label_contains("the change was not applied").is_some());
+    h.get_by_label("Dismiss").click();
+    wait(&mut h, "the message dismissed", |f| f.message.is_none());
+    assert!(h.query_by_label_contains("the change was not applied").is_none());
+    h.get_by_label("Step").click();
+    wait(&mut h, "a step after the refusal", |f| f.step == 1);
+}
+
+/// A step accepted short of its nonlinear tolerances shows the warning the
+/// command line prints, until it is dismissed or the scene reset.
+#[test]
+fn gui_step_warning_is_shown() {
+    let o = ["solver.max_nonlinear_iterations=3", "mesh.nx=48", "mesh.nz=12"];
+    let mut h = harness(app("spiegelman.toml", &o, None));
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("did not converge").is_none());
+    h.get_by_label("Step").click();
+    wait(&mut h, "the warning", |f| f.step == 1 && f.warning.is_some());
+    let f = h.state().frame().clone();
+    let w = f.warning.clone().unwrap_or_default();
+    assert!(
+        w.starts_with("step 1 (t = ") && w.contains("did not converge in 3 iterations"),
+        "{w}"
+    );
+    assert!(f.message.is_none(), "a warning is not a failure");
+    assert!(
+        h.query_by_label_contains("warning: step 1").is_some(),
+        "warning not shown"
+    );
+    // A rebuilt model starts without one.
+    h.key_press(Key::R);
+    wait(&mut h, "reset", |f| {
+        f.step == 0 && f.model_id == 1 && f.warning.is_none()
+    });
+    assert!(h.query_by_label_contains("did not converge").is_none());
+    h.get_by_label("Step").click();
+    wait(&mut h, "the warning again", |f| f.step == 1 && f.warning.is_some());
+    h.get_by_label("Dismiss").click();
+    wait(&mut h, "the warning dismissed", |f| f.warning.is_none());
+    assert!(h.query_by_label_contains("did not converge").is_none());
+}
+
+/// What the panels persist comes back in the settings the window saves.
+#[test]
+fn gui_settings_come_back_from_the_panels() {
+    let settings = Settings {
+        show_mesh: true,
+        steps_per_frame: 3,
+        record_path: "elsewhere.rrd".into(),
+        ..Settings::default()
+    };
+    let mut h = harness(app_with("compression-viscous.toml", SMALL, settings));
+    h.run_steps(2);
+    h.get_by_label(ColourField::Pressure.label()).click();
+    wait(&mut h, "pressure colouring", |f| {
+        f.colouring.field == ColourField::Pressure
+    });
+    let s = h.state().settings();
+    assert!(s.show_mesh && s.show_plot && !s.show_arrows);
+    assert_eq!(s.steps_per_frame, 3);
+    assert_eq!(s.record_path, "elsewhere.rrd");
+    assert_eq!(s.colour_field, ColourField::Pressure.name());
 }
