@@ -207,7 +207,7 @@ impl Mesh {
 
     /// Locates `(x, z)`: the element containing it and the local coordinates
     /// there. Points outside the box are `None` (x is wrapped first when periodic).
-    #[inline]
+    #[inline(always)]
     pub fn locate(&self, x: f64, z: f64) -> Option<Location> {
         let x = self.wrap_x(x);
         if !self.contains(x, z) {
@@ -224,7 +224,7 @@ impl Mesh {
 
     /// Locates a point, clamping it into the box first (for points that round-off
     /// or an explicit step carried a hair outside a closed wall).
-    #[inline]
+    #[inline(always)]
     pub fn locate_clamped(&self, x: f64, z: f64) -> Location {
         let [x0, x1] = self.x_range();
         let [z0, z1] = self.z_range();
@@ -271,7 +271,7 @@ impl Mesh {
     }
 
     /// Interpolates a nodal field (two components per node, `[vx0, vz0, vx1, …]`).
-    #[inline]
+    #[inline(always)]
     pub fn interpolate_vector(&self, field: &[f64], loc: Location) -> (f64, f64) {
         let nodes = self.element_field_nodes(loc.element);
         let n = shape(loc.xi, loc.eta);
