@@ -95,6 +95,19 @@ impl ColourField {
         }
     }
 
+    /// Whether the field is never negative, so that its automatic range
+    /// never extends below zero (a stress invariant at rest is `[0, 1]`,
+    /// not `[−1, 1]`). Only the pressure can be negative.
+    pub fn non_negative(self) -> bool {
+        !matches!(self, ColourField::Pressure)
+    }
+
+    /// Whether its automatic range is robust (percentiles): every
+    /// continuous field; the material index takes its whole range.
+    pub fn robust_range(self) -> bool {
+        !matches!(self, ColourField::Material)
+    }
+
     /// Whether a logarithmic range suits the field by default (fields that
     /// span decades and are never negative).
     pub fn default_log(self) -> bool {
@@ -217,6 +230,13 @@ impl ColourMap {
     }
 }
 
+/// Fraction of the values left out at each end of a robust automatic range
+/// ([`Range::automatic`]).
+pub const ROBUST_FRACTION: f64 = 0.01;
+
+/// Fewest values for which a robust range leaves any out.
+pub const ROBUST_MIN_VALUES: usize = 100;
+
 /// How values map onto the colour map.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Range {
@@ -256,6 +276,45 @@ impl Range {
             return Range { min: a, max: b, log };
         }
         Range { min: lo, max: hi, log }
+    }
+
+    /// The automatic range of a field's values: that of [`Range::auto`] over
+    /// the values between the [`ROBUST_FRACTION`] and `1 − ROBUST_FRACTION`
+    /// quantiles where `robust` (so that a few particles far out, such as
+    /// the plastic strain of a fault's core, do not make the rest one
+    /// colour; values beyond take the end colours), and never below zero
+    /// for a `non_negative` field. `scratch` is kept between calls.
+    pub fn automatic(values: &[f32], log: bool, robust: bool, non_negative: bool, scratch: &mut Vec<f32>) -> Range {
+        scratch.clear();
+        scratch.extend(values.iter().copied().filter(|v| v.is_finite() && (!log || *v > 0.0)));
+        let n = scratch.len();
+        let mut range = if robust && n >= ROBUST_MIN_VALUES {
+            let k = ((ROBUST_FRACTION * n as f64) as usize).min(n - 1);
+            let (_, &mut lo, upper) = scratch.select_nth_unstable_by(k, f32::total_cmp);
+            // The upper quantile (index n − 1 − k of the sorted values) lies
+            // in the part above the lower one, which starts at index k + 1.
+            let j = (n - 1 - k).saturating_sub(k + 1);
+            let hi = if upper.is_empty() {
+                lo
+            } else {
+                *upper.select_nth_unstable_by(j.min(upper.len() - 1), f32::total_cmp).1
+            };
+            if hi > lo {
+                Range::auto(&[lo, hi], log)
+            } else {
+                // Most values equal: the whole range shows the rest.
+                Range::auto(scratch, log)
+            }
+        } else {
+            Range::auto(scratch, log)
+        };
+        if non_negative && !log && range.min < 0.0 {
+            range.min = 0.0;
+            if range.max <= 0.0 {
+                range.max = 1.0;
+            }
+        }
+        range
     }
 
     /// Symmetric about zero (for the diverging map).
@@ -362,7 +421,8 @@ impl Colouring {
                 log: self.log,
             },
             None => {
-                let r = Range::auto(values, self.log);
+                let f = self.field;
+                let r = Range::automatic(values, self.log, f.robust_range(), f.non_negative(), &mut Vec::new());
                 if self.map == ColourMap::Diverging && !self.log {
                     r.symmetric()
                 } else {
@@ -380,6 +440,35 @@ impl Colouring {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn automatic_range_is_robust_and_never_below_zero_for_non_negative_fields() {
+        let mut scratch = Vec::new();
+        // At rest: a stress invariant of zero everywhere is [0, 1], not [−1, 1].
+        let r = Range::automatic(&[0.0; 500], false, true, true, &mut scratch);
+        assert_eq!((r.min, r.max), (0.0, 1.0));
+        // A fault core: 1000 particles at 0.001 k (k = 0..999, so 0 to 0.999)
+        // and 5 at 11. The 1 % and 99 % quantiles of the 1005 values sit at
+        // sorted positions 10 and 994 (from 0): 0.010 and 0.994.
+        let mut v: Vec<f32> = (0..1000).map(|k| 0.001 * k as f32).collect();
+        v.extend([11.0; 5]);
+        let r = Range::automatic(&v, false, true, true, &mut scratch);
+        assert!((r.min - 0.010).abs() < 1e-6 && (r.max - 0.994).abs() < 1e-6, "{r:?}");
+        assert_eq!(r.normalise(11.0), 1.0);
+        // Not robust (the material index), or too few values: the whole range.
+        let r = Range::automatic(&v, false, false, true, &mut scratch);
+        assert_eq!((r.min, r.max), (0.0, 11.0));
+        let r = Range::automatic(&v[..50], false, true, true, &mut scratch);
+        assert_eq!((r.min, r.max), (0.0, f64::from(v[49])));
+        // A pressure may be negative.
+        let r = Range::automatic(&[-2.0, 1.0], false, true, false, &mut scratch);
+        assert_eq!((r.min, r.max), (-2.0, 1.0));
+        // 99 % of the values equal: the whole range shows the rest.
+        let mut w = vec![1.0_f32; 990];
+        w.extend((0..10).map(|k| 2.0 + k as f32));
+        let r = Range::automatic(&w, false, true, true, &mut scratch);
+        assert_eq!((r.min, r.max), (1.0, 11.0));
+    }
 
     #[test]
     fn ranges_map_ends_and_log_decades() {
