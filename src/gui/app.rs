@@ -11,10 +11,11 @@ use super::panels::{
     ColourPanel, Commands, MaterialPanel, MessageBar, RecordPanel, RunPanel, ScenePanel, StatusBar, TimePanel,
     ViewPanel,
 };
+use super::plots::ProbePlot;
 use super::settings::Settings;
 use super::view::ViewTransform;
 use super::worker::{Command, PublishedFrame, Worker};
-use super::{DEFAULT_SCENE_NAME, DEFAULT_SCENE_TEXT, RecorderFactory, Startup, plots};
+use super::{DEFAULT_SCENE_NAME, DEFAULT_SCENE_TEXT, RecorderFactory, Startup};
 use crate::colour::Colouring;
 use crate::scene::Scene;
 
@@ -39,6 +40,7 @@ pub struct VepicApp {
     pub record: RecordPanel,
     pub messages: MessageBar,
     pub status: StatusBar,
+    pub probe_plot: ProbePlot,
 }
 
 impl VepicApp {
@@ -91,6 +93,7 @@ impl VepicApp {
             record: RecordPanel::new(&settings, recorder.is_some()),
             messages: MessageBar,
             status: StatusBar::default(),
+            probe_plot: ProbePlot::default(),
             settings,
         })
     }
@@ -195,7 +198,7 @@ impl VepicApp {
             egui::Panel::bottom("probes")
                 .resizable(true)
                 .default_size(190.0)
-                .show(ui, |ui| plots::show(ui, &frame));
+                .show(ui, |ui| self.probe_plot.ui(ui, &frame));
         }
         egui::CentralPanel::default().show(ui, |ui| {
             commands.extend(self.messages.ui(ui, &frame, self.worker.alive()));

@@ -1,13 +1,71 @@
 //! Probe plots: each probe against model time, its analytic curve where the
 //! scene gives one, and the running error.
+//!
+//! Probes of one scene can differ by orders of magnitude (plate depths near
+//! 0.9 beside a yielding fraction near 0.01): on one axis all but the
+//! largest look flat. With own scales (the default where a scene has more
+//! than one probe) each probe is drawn over its own range, 0 at its
+//! smallest value so far and 1 at its largest (its analytic curve on the
+//! same scale), the legend gives its current value and range, and hovering
+//! a curve shows the probe's own value.
 
 use eframe::egui;
-use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints};
+use egui_plot::{HoverPosition, Legend, Line, LineStyle, Plot, PlotPoints};
 
-use super::worker::PublishedFrame;
+use super::worker::{ProbeSeries, PublishedFrame};
+
+/// The probe plot's panel: whether each probe is drawn over its own range.
+#[derive(Clone, Debug)]
+pub struct ProbePlot {
+    pub own_scales: bool,
+}
+
+impl Default for ProbePlot {
+    fn default() -> Self {
+        ProbePlot { own_scales: true }
+    }
+}
+
+/// One probe's curves in the plot: the probe, its legend names (value and
+/// range with own scales) and the range that maps its curve back.
+#[derive(Clone)]
+struct Series {
+    probe: String,
+    name: String,
+    analytic: String,
+    range: Option<(f64, f64)>,
+}
+
+/// A probe's range over its values and analytic values so far (finite ones).
+fn series_range(p: &ProbeSeries) -> Option<(f64, f64)> {
+    let (lo, hi) = p
+        .values
+        .iter()
+        .copied()
+        .chain(p.analytic.iter().flatten().copied())
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// `v` on a probe's own scale: 0 at `lo`, 1 at `hi` (0.5 for a constant probe).
+fn to_own_scale(v: f64, (lo, hi): (f64, f64)) -> f64 {
+    if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }
+}
+
+impl ProbePlot {
+    /// Probe values (left) and relative errors against the analytic curves (right).
+    pub fn ui(&mut self, ui: &mut egui::Ui, frame: &PublishedFrame) {
+        if frame.probes.len() > 1 {
+            ui.checkbox(&mut self.own_scales, "own scale per probe")
+                .on_hover_text("each probe from its smallest (0) to its largest (1) value so far");
+        }
+        show(ui, frame, self.own_scales && frame.probes.len() > 1);
+    }
+}
 
 /// Probe values (left) and relative errors against the analytic curves (right).
-pub fn show(ui: &mut egui::Ui, frame: &PublishedFrame) {
+fn show(ui: &mut egui::Ui, frame: &PublishedFrame, own_scales: bool) {
     if frame.probes.is_empty() {
         ui.label("This scene has no probes.");
         return;
@@ -35,29 +93,60 @@ pub fn show(ui: &mut egui::Ui, frame: &PublishedFrame) {
     let width = ui.available_width();
     ui.horizontal(|ui| {
         let w = if has_analytic { 0.5 * width - 8.0 } else { width };
-        Plot::new("probes")
+        let series: Vec<Series> = frame
+            .probes
+            .iter()
+            .map(|p| {
+                let range = if own_scales { series_range(p) } else { None };
+                let name = match (range, p.values.last()) {
+                    (Some((lo, hi)), Some(v)) => format!("{} = {v:.4e} ({lo:.3e} … {hi:.3e})", p.name),
+                    _ => p.name.clone(),
+                };
+                Series {
+                    probe: p.name.clone(),
+                    analytic: format!("{name} (analytic)"),
+                    name,
+                    range,
+                }
+            })
+            .collect();
+        let lookup = series.clone();
+        let mut plot = Plot::new("probes")
             .legend(Legend::default())
             .x_axis_label(time_label.clone())
             .width(w)
-            .height(height)
-            .show(ui, |plot| {
-                for p in &frame.probes {
-                    let pts: Vec<[f64; 2]> = p.times.iter().zip(&p.values).map(|(&t, &v)| [t, v]).collect();
-                    plot.line(Line::new(p.name.clone(), PlotPoints::from(pts)));
-                    let an: Vec<[f64; 2]> = p
-                        .times
+            .height(height);
+        if own_scales {
+            plot = plot.y_axis_label("own scale").label_formatter(move |pos| match pos {
+                HoverPosition::NearDataPoint {
+                    plot_name, position, ..
+                } => {
+                    let s = lookup
                         .iter()
-                        .zip(&p.analytic)
-                        .filter_map(|(&t, a)| a.map(|a| [t, a]))
-                        .collect();
-                    if !an.is_empty() {
-                        plot.line(
-                            Line::new(format!("{} (analytic)", p.name), PlotPoints::from(an))
-                                .style(LineStyle::dashed_dense()),
-                        );
-                    }
+                        .find(|s| s.name.as_str() == *plot_name || s.analytic.as_str() == *plot_name)?;
+                    let (lo, hi) = s.range?;
+                    let value = lo + position.y * (hi - lo);
+                    Some(format!("{}\nt = {:.4e}\nvalue {value:.6e}", s.probe, position.x))
                 }
+                HoverPosition::Elsewhere { .. } => None,
             });
+        }
+        plot.show(ui, |plot| {
+            for (p, s) in frame.probes.iter().zip(&series) {
+                let y = |v: f64| s.range.map_or(v, |r| to_own_scale(v, r));
+                let pts: Vec<[f64; 2]> = p.times.iter().zip(&p.values).map(|(&t, &v)| [t, y(v)]).collect();
+                plot.line(Line::new(s.name.clone(), PlotPoints::from(pts)));
+                let an: Vec<[f64; 2]> = p
+                    .times
+                    .iter()
+                    .zip(&p.analytic)
+                    .filter_map(|(&t, a)| a.map(|a| [t, y(a)]))
+                    .collect();
+                if !an.is_empty() {
+                    plot.line(Line::new(s.analytic.clone(), PlotPoints::from(an)).style(LineStyle::dashed_dense()));
+                }
+            }
+        });
         if has_analytic {
             Plot::new("probe errors")
                 .legend(Legend::default())

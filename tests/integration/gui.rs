@@ -589,3 +589,27 @@ fn gui_settings_come_back_from_the_panels() {
     assert_eq!(s.record_path, "elsewhere.rrd");
     assert_eq!(s.colour_field, ColourField::Pressure.name());
 }
+
+/// Probes of very different sizes (plate depths near 0.9, a yielding
+/// fraction near 0.003) are each drawn over their own range by default,
+/// their legend entries giving the current value; unticked, they share one
+/// axis under their plain names.
+#[test]
+fn gui_probes_have_their_own_scales() {
+    let mut h = harness(app(
+        "subduction-initiation.toml",
+        &["mesh.nx=32", "mesh.nz=16", "particles.per_cell=4"],
+        None,
+    ));
+    h.run_steps(2);
+    stepped(&mut h, 2);
+    let f = h.state().frame();
+    let depth = f.probes.iter().find(|p| p.name == "z_left_plate").expect("probe");
+    let last = *depth.values.last().expect("a value");
+    let entry = format!("z_left_plate = {last:.4e}");
+    assert!(h.query_by_label_contains(&entry).is_some(), "no legend entry {entry}");
+    h.get_by_label("own scale per probe").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("z_left_plate = ").is_none());
+    assert!(h.query_by_label("z_left_plate").is_some());
+}
