@@ -148,7 +148,9 @@ impl Worker {
     /// built is an error for the caller) and starts the thread.
     pub fn spawn(scene: Scene, colouring: Colouring, recorder: Option<RecorderFactory>) -> anyhow::Result<Worker> {
         let model = Model::new(scene.spec.clone()).with_context(|| format!("building {}", scene.path.display()))?;
-        // A remembered field this scene lacks (plastic strain without a yield law) falls back.
+        // The scene's own opening field first; a remembered field this scene
+        // lacks (plastic strain without a yield law) falls back.
+        let colouring = scene.opening_colour.map_or(colouring, Colouring::new);
         let colouring = if colouring.field.available(&model) {
             colouring
         } else {
@@ -340,14 +342,14 @@ impl State {
                 self.replace(scene);
             }
             Command::Load { path, overrides } => match Scene::load(&path, &overrides) {
-                Ok(scene) => self.replace(Arc::new(scene)),
+                Ok(scene) => self.open(Arc::new(scene)),
                 Err(e) => {
                     self.message = Some(format!(
                         "could not load the scene; the previous one keeps running.\n{e}"
                     ))
                 }
             },
-            Command::LoadScene(scene) => self.replace(Arc::new(*scene)),
+            Command::LoadScene(scene) => self.open(Arc::new(*scene)),
             Command::SetMaterial {
                 index,
                 viscosity,
@@ -390,6 +392,15 @@ impl State {
             Command::ClearMessage => self.message = None,
             Command::ClearWarning => self.warning = None,
         }
+    }
+
+    /// A newly opened scene: its own opening colour field, if it names one
+    /// (a reset keeps the user's), then [`State::replace`].
+    fn open(&mut self, scene: Arc<Scene>) {
+        if let Some(field) = scene.opening_colour {
+            self.colouring = Colouring::new(field);
+        }
+        self.replace(scene);
     }
 
     fn replace(&mut self, scene: Arc<Scene>) {

@@ -9,6 +9,8 @@ use std::marker::PhantomData;
 
 use serde::Deserialize;
 
+use crate::colour::ColourField;
+
 use crate::probe::Quantity;
 use crate::rheology::HistoryScheme;
 
@@ -426,6 +428,22 @@ impl TryFrom<String> for MethodName {
     type Error = String;
     fn try_from(s: String) -> std::result::Result<Self, String> {
         choose(s)
+    }
+}
+
+/// The colour field a scene opens with (`[view] colour`): one of
+/// [`ColourField`]'s names (`"material"`, `"sqrt_j2"`, …).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(try_from = "String")]
+pub struct ColourName(pub ColourField);
+
+impl TryFrom<String> for ColourName {
+    type Error = String;
+    fn try_from(s: String) -> std::result::Result<Self, String> {
+        ColourField::parse(&s).map(ColourName).ok_or_else(|| {
+            let known: Vec<&str> = ColourField::ALL.iter().map(|f| f.name()).collect();
+            format!("unknown colour field `{s}`; known: {}", known.join(", "))
+        })
     }
 }
 

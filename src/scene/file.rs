@@ -20,8 +20,8 @@ use crate::error::Result;
 use crate::stokes::StokesSettings;
 
 use super::checked::{
-    BulkModulus, BulkViscosity, Cohesion, Courant, Density, DtMax, ElasticStep, ElementCount, EndTime, Exact,
-    FinitePair, FrictionAngle, Interval, Iterations, Jitter, MethodName, NonNegative, ParticlesPerCell, Penalty,
+    BulkModulus, BulkViscosity, Cohesion, ColourName, Courant, Density, DtMax, ElasticStep, ElementCount, EndTime,
+    Exact, FinitePair, FrictionAngle, Interval, Iterations, Jitter, MethodName, NonNegative, ParticlesPerCell, Penalty,
     Positive, ProbeName, QuantityName, SchemeName, ShearModulus, Stabilization, Tolerance, Viscosity, ViscosityFloor,
 };
 use super::locate::{locate, scene_error};
@@ -53,6 +53,17 @@ pub struct SceneFile {
     #[serde(default)]
     pub probes: Vec<ProbeFile>,
     pub analytic: Option<AnalyticFile>,
+    #[serde(default)]
+    pub view: ViewFile,
+}
+
+/// How the window and recordings first show the scene.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViewFile {
+    /// The colour field the scene opens with (e.g. `"material"` where the
+    /// stress is still zero at t = 0); the window's default otherwise.
+    pub colour: Option<ColourName>,
 }
 
 #[derive(Debug, Deserialize)]

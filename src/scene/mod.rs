@@ -18,6 +18,7 @@ mod validate;
 
 use std::path::{Path, PathBuf};
 
+use crate::colour::ColourField;
 use crate::error::{Error, Result, SceneLocation};
 use crate::model::ModelSpec;
 
@@ -35,6 +36,8 @@ pub struct Scene {
     pub units: String,
     pub time_unit: String,
     pub spec: ModelSpec,
+    /// The colour field the scene opens with (`[view] colour`), where it names one.
+    pub opening_colour: Option<ColourField>,
     /// Warnings found while validating (shown by `vepic check` and the run log).
     pub warnings: Vec<String>,
     /// The scene text after overrides (what was run).
@@ -91,6 +94,7 @@ impl Scene {
             warnings: Vec::new(),
         };
         let spec = v.build(&file)?;
+        let opening_colour = v.view(&file.view, &spec.materials)?;
         let warnings = v.warnings;
         Ok(Scene {
             path: path.to_path_buf(),
@@ -99,6 +103,7 @@ impl Scene {
             units: file.units,
             time_unit: file.time_unit,
             spec,
+            opening_colour,
             warnings,
             text,
         })

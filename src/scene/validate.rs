@@ -16,6 +16,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::boundary::{Boundary, Side, SideCondition};
+use crate::colour::ColourField;
 use crate::error::{Error, Result};
 use crate::geometry::{Region, Shape};
 use crate::material::{Material, Softening, YieldLaw};
@@ -32,10 +33,10 @@ mod probes;
 use analytic::Sections;
 use probes::ProbeContext;
 
-use super::checked::{Iterations, MethodName, Positive};
+use super::checked::{ColourName, Iterations, MethodName, Positive};
 use super::file::{
     AnalyticFile, BoundaryFile, ElasticityFile, GeometryFile, MaterialFile, ParticlesFile, ProbeFile, SceneFile,
-    SideFile, SolverFile, TimeFile, YieldFile,
+    SideFile, SolverFile, TimeFile, ViewFile, YieldFile,
 };
 use super::locate::{locate, scene_error};
 use super::{available_memory, estimated_memory};
@@ -122,6 +123,25 @@ impl Validator<'_> {
     }
 
     /// An error at the dotted `field`, located in the text (noting a `--set` value).
+    /// The `[view]` section: the opening colour field, which must exist in
+    /// the scene (the plastic fields need a material with a yield law).
+    pub(super) fn view(&self, view: &ViewFile, materials: &[Material]) -> Result<Option<ColourField>> {
+        let Some(ColourName(field)) = view.colour else {
+            return Ok(None);
+        };
+        let plastic = matches!(field, ColourField::YieldState | ColourField::PlasticStrain);
+        if plastic && materials.iter().all(|m| m.yield_law.is_none()) {
+            return Err(self.err(
+                "view.colour",
+                format!(
+                    "`{}` needs a material with a yield law, and this scene has none",
+                    field.name()
+                ),
+            ));
+        }
+        Ok(Some(field))
+    }
+
     fn err(&self, field: &str, message: impl Into<String>) -> Error {
         scene_error(
             self.path,

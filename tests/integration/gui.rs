@@ -277,6 +277,12 @@ fn gui_snapshot_subduction() {
     a.status.hide_timings = true;
     let mut h = wgpu_harness(a, egui::vec2(1280.0, 800.0));
     h.run_steps(2);
+    // The scene opens on its materials (its `[view] colour`): the stress is zero at t = 0.
+    assert_eq!(h.state().frame().colouring.field, ColourField::Material);
+    h.get_by_label(ColourField::SqrtJ2.label()).click();
+    wait(&mut h, "√J₂ colouring", |f| {
+        f.colouring.field == ColourField::SqrtJ2
+    });
     stepped(&mut h, 3);
     h.run_steps(3);
     // Colours come from a real solve; sums in parallel may differ in the

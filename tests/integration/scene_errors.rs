@@ -368,3 +368,29 @@ fn scene_files_are_read_up_to_a_size_limit() {
     }
     std::fs::remove_file(&path).ok();
 }
+
+/// `[view] colour` names a colour field the scene has: an unknown name, or a
+/// plastic field in a scene without yield, is refused at its line.
+#[test]
+fn bad_opening_colour_is_refused() {
+    let text = format!("{GOOD}[view]\ncolour = \"stress\"\n");
+    let (line, field, msg) = error_of(&text, &[]);
+    assert_eq!(line, Some(line_of(&text, "colour = ")), "{msg}");
+    assert_eq!(field.as_deref(), Some("view.colour"), "{msg}");
+    assert!(
+        msg.contains("unknown colour field `stress`") && msg.contains("material"),
+        "{msg}"
+    );
+    let text = format!("{GOOD}[view]\ncolour = \"plastic_strain\"\n");
+    let (line, field, msg) = error_of(&text, &[]);
+    assert_eq!(line, Some(line_of(&text, "colour = ")), "{msg}");
+    assert_eq!(field.as_deref(), Some("view.colour"), "{msg}");
+    assert!(msg.contains("yield law"), "{msg}");
+    let ok = Scene::from_text(
+        Path::new("good.toml"),
+        &format!("{GOOD}[view]\ncolour = \"material\"\n"),
+        &[],
+    )
+    .unwrap();
+    assert_eq!(ok.opening_colour, Some(vepic::colour::ColourField::Material));
+}
