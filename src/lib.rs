@@ -39,6 +39,7 @@ pub mod timing;
 pub use error::{Error, Result};
 pub use model::{Model, ModelSpec, StepReport};
 pub mod bench;
-/// The window (feature `gui`); nothing in the core imports it.
+// The window (feature `gui`); nothing in the core imports it (its own module
+// doc, not an outer one here, so that its links resolve inside `gui`).
 #[cfg(feature = "gui")]
 pub mod gui;

@@ -68,10 +68,10 @@ pub trait NonlinearProblem {
 }
 
 /// Shortest line-search step before Picard–Newton falls back to Picard.
-const MIN_LINE_SEARCH_STEP: f64 = 0.1;
+pub const MIN_LINE_SEARCH_STEP: f64 = 0.1;
 
 /// Sufficient decrease of the line search (Armijo): `r(α) ≤ (1 − c α) r(0)`.
-const ARMIJO: f64 = 1e-4;
+pub const ARMIJO: f64 = 1e-4;
 
 /// One solve: no material can yield, so the problem is linear.
 pub fn linear(problem: &mut impl NonlinearProblem) -> Result<(StokesStats, NonlinearStats)> {

@@ -3,12 +3,12 @@
 //!
 //! Loading is three steps: overrides (`--set a.b.c=v`) are applied to the
 //! document with `toml_edit`, which keeps the layout and so the line numbers
-//! ([`overrides`]); the text is deserialised with unknown fields denied, and
+//! (`overrides`); the text is deserialised with unknown fields denied, and
 //! every rule of a single field is checked by that field's type as it is
-//! read, so `toml` reports its line and column ([`file`], [`checked`]); the cross-field
+//! read, so `toml` reports its line and column (`file`, `checked`); the cross-field
 //! rules are then checked section by section while the [`ModelSpec`] is
-//! built ([`validate`]). Every problem names the file, the line and the
-//! dotted field ([`locate`]). The format is documented in `scenes/README.md`.
+//! built (`validate`). Every problem names the file, the line and the
+//! dotted field (`locate`). The format is documented in `scenes/README.md`.
 
 mod checked;
 mod file;
