@@ -131,7 +131,9 @@ impl Tracer {
 /// output time, [`crate::model`]: 0 in a viscous scene, `dt` in a
 /// visco-elastic one).
 pub fn evaluate_all(model: &Model, time: f64, surface_dt: f64) -> (Vec<f64>, Vec<Option<f64>>) {
-    let values = model.probes().iter().map(|p| evaluate(model, p, surface_dt)).collect();
+    // The surface at the output time, once for all surface probes.
+    let surface = model.topography_after(surface_dt);
+    let values = model.probes().iter().map(|p| evaluate(model, p, &surface)).collect();
     let analytic = model
         .probes()
         .iter()
@@ -173,12 +175,12 @@ pub fn unreadable(model: &Model, probe: &Probe) -> Option<String> {
 }
 
 /// One probe's value (NaN where it cannot be read, e.g. a tracer that left
-/// the box: [`unreadable`] says why), with the free surface `surface_dt`
-/// after the model's time.
-pub fn evaluate(model: &Model, probe: &Probe, surface_dt: f64) -> f64 {
+/// the box: [`unreadable`] says why); `surface` is the free surface's
+/// displacement at the output time ([`Model::topography_after`]).
+pub fn evaluate(model: &Model, probe: &Probe, surface: &[f64]) -> f64 {
     let mesh = &model.mesh();
     match probe.site {
-        Site::Surface { x0, x1 } => surface_value(model, probe.quantity, x0, x1, surface_dt),
+        Site::Surface { x0, x1 } => surface_value(model, probe.quantity, x0, x1, surface),
         Site::Point { x, z } => point_value(model, probe.quantity, x, z),
         Site::Tracer { index, .. } => {
             let t = &model.tracers()[index];
@@ -225,8 +227,7 @@ pub fn evaluate(model: &Model, probe: &Probe, surface_dt: f64) -> f64 {
 }
 
 /// Topography quantities along the free surface (NaN without one).
-fn surface_value(model: &Model, q: Quantity, x0: f64, x1: f64, surface_dt: f64) -> f64 {
-    let h = &model.topography_after(surface_dt);
+fn surface_value(model: &Model, q: Quantity, x0: f64, x1: f64, h: &[f64]) -> f64 {
     let xs = &model.mesh().xs;
     if h.is_empty() {
         return f64::NAN;

@@ -107,3 +107,15 @@ pub fn default_recorder() -> Option<RecorderFactory> {
         None
     }
 }
+
+/// A number for a label: `decimals` decimals for magnitudes in [1e-2, 1e4),
+/// else scientific with `decimals − 1` (0 as "0").
+pub(crate) fn number(v: f64, decimals: usize) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&v.abs()) {
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.*e}", decimals.saturating_sub(1))
+    }
+}

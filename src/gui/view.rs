@@ -182,14 +182,9 @@ fn bounds(frame: &PublishedFrame) -> (f64, f64, f64, f64) {
     )
 }
 
+/// A colour-bar tick: three decimals in the usual range, else scientific.
 fn fmt(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if (1e-2..1e4).contains(&v.abs()) {
-        format!("{v:.3}")
-    } else {
-        format!("{v:.2e}")
-    }
+    super::number(v, 3)
 }
 
 /// Colour bar with field name and units in the view's top-right corner.

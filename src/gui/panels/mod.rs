@@ -40,15 +40,9 @@ pub const DT_E_WARNING: f64 = 0.2;
 /// What a panel asks for: commands for the worker, in the order given.
 pub type Commands = Vec<Command>;
 
-/// A number for a label: four decimals in the usual range, else scientific.
+/// A number for a panel's label: four decimals in the usual range, else scientific.
 fn fmt(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if (1e-2..1e4).contains(&v.abs()) {
-        format!("{v:.4}")
-    } else {
-        format!("{v:.3e}")
-    }
+    super::number(v, 4)
 }
 
 /// A log-scale slider over four decades either side of `centre`.
