@@ -137,13 +137,19 @@ impl Model {
     pub(super) fn redo_for_courant(&mut self, plan: &mut StepPlan, max_speed: f64) -> Result<bool> {
         if let Some(dt) = plan.dt_before
             && plan.redone < MAX_REDOS
-            && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed)
+            && self.beyond_courant(dt, max_speed)
         {
             plan.dt_before = Some(self.choose_dt(max_speed)?);
             plan.redone += 1;
             return Ok(true);
         }
         Ok(false)
+    }
+
+    /// Whether a step planned before the solve exceeds the Courant limit of
+    /// the solve's speed by more than [`COURANT_TOLERANCE`].
+    fn beyond_courant(&self, dt: f64, max_speed: f64) -> bool {
+        dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed)
     }
 
     /// Phase 4: the step taken, and the speed kept for the next step's plan.
@@ -159,8 +165,7 @@ impl Model {
         self.last_max_speed = max_speed;
         match plan.dt_before {
             Some(dt)
-                if !self.elastic.is_some_and(|e| e.needs_dt_before_solve())
-                    && dt > (1.0 + COURANT_TOLERANCE) * self.courant_limit(max_speed) =>
+                if !self.elastic.is_some_and(|e| e.needs_dt_before_solve()) && self.beyond_courant(dt, max_speed) =>
             {
                 self.choose_dt(max_speed)
             }
