@@ -15,6 +15,8 @@
 //!   solution/velocity, pressure    the last solve (2 per node, 1 per element)
 //!   previous_solution/velocity, pressure
 //!   state/yield_scale, topography, velocity_history, steady_last
+//!   solver/factored_matrix         the matrix the solver's factor is of (lower
+//!                                  triangle; empty before the first solve)
 //!   tracers/x, z, inside
 //!   nodes/temperature              (scenes with temperature)
 //! ```
@@ -38,7 +40,7 @@ use crate::stokes::StokesSolution;
 use crate::swarm::{History, Swarm};
 
 /// Version of the layout above (a reader refuses another).
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 /// The vepic version that writes (a reader refuses a file of another).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// File-name extension of a checkpoint.
@@ -72,6 +74,12 @@ pub struct ModelState {
     pub steady_last: Vec<f64>,
     /// The solver's largest element velocity gradient so far (its divergence scale).
     pub rate_reference: f64,
+    /// The matrix the solver's factor is of, which preconditions the next
+    /// changed matrices (`stokes::FactorReuse`), and the solver's back-off
+    /// after CG failures (changed matrices to factorise without trying CG,
+    /// failures in a row).
+    pub factored_matrix: Vec<f64>,
+    pub factor_backoff: [u32; 2],
 }
 
 /// What a checkpoint says about itself and the run (`meta.toml`).
@@ -92,6 +100,7 @@ pub struct Meta {
     pub last_max_speed: f64,
     pub stabilization_dt: f64,
     pub rate_reference: f64,
+    pub factor_backoff: [u32; 2],
     pub steady_steps: u64,
     pub velocity_history_time: Option<f64>,
 }
@@ -249,6 +258,7 @@ impl Checkpoint {
         if let Some(t) = &s.temperature {
             e.add("nodes/temperature", t);
         }
+        e.add("solver/factored_matrix", &s.factored_matrix);
 
         let dir = path
             .parent()
@@ -423,6 +433,8 @@ impl Checkpoint {
             steady_steps: meta.steady_steps as usize,
             steady_last: f64s("state/steady_last")?,
             rate_reference: meta.rate_reference,
+            factored_matrix: f64s("solver/factored_matrix")?,
+            factor_backoff: meta.factor_backoff,
         };
         Ok(Checkpoint { meta, state })
     }
@@ -498,6 +510,7 @@ impl Checkpoint {
             last_max_speed: state.last_max_speed,
             stabilization_dt: state.stabilization_dt,
             rate_reference: state.rate_reference,
+            factor_backoff: state.factor_backoff,
             steady_steps: state.steady_steps as u64,
             velocity_history_time: state.velocity_history.as_ref().map(|(t, _)| *t),
         };

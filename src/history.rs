@@ -122,6 +122,7 @@ pub fn update_history(
             });
     } else {
         // Viscous only: `τ_ve = 2 η D̂` at the final velocity, G = η.
+        let gradients = mesh.element_gradients(velocity);
         plastic.enumerate().for_each(|(p, (eps, frac))| {
             let eta_eff = table.eta(p, material[p] as usize);
             let loc = Location {
@@ -129,7 +130,7 @@ pub fn update_history(
                 xi: xi_s[p],
                 eta: eta_s[p],
             };
-            let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(velocity, loc));
+            let (dxx, dxz, _, _) = strain_rate(gradients.at(loc));
             return_map(p, 2.0 * eta_eff * dxx, 2.0 * eta_eff * dxz, eta_eff, eps, frac);
         });
     }
@@ -156,6 +157,7 @@ fn update_viscoelastic(
         let History {
             tau_xx, tau_xz, spin, ..
         } = hist;
+        let gradients = mesh.element_gradients(velocity);
         (0..n)
             .into_par_iter()
             .zip(tau_xx.par_iter_mut().zip(tau_xz.par_iter_mut()))
@@ -167,7 +169,7 @@ fn update_viscoelastic(
                     xi: xi_s[p],
                     eta: eta_s[p],
                 };
-                let (dxx, dxz, _, wxz) = strain_rate(mesh.velocity_gradient(velocity, loc));
+                let (dxx, dxz, _, wxz) = strain_rate(gradients.at(loc));
                 let eta_eff = table.eta(p, mat);
                 let a = table.history(p, mat);
                 if a == 0.0 {

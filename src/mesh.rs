@@ -23,6 +23,36 @@ pub fn shape(xi: f64, eta: f64) -> [f64; 4] {
     [a * (1.0 - eta), b * (1.0 - eta), b * (1.0 + eta), a * (1.0 + eta)]
 }
 
+/// The gradient of a Q1 field in each element ([`Mesh::element_gradients`]).
+///
+/// With `N_a = ¼(1 + ξ_a ξ)(1 + η_a η)`, `∂ξ/∂x = 2/h_x`, `∂η/∂z = 2/h_z`:
+///
+/// ```text
+///   ∂v/∂x = Σ_a v_a ξ_a (1 + η_a η) / (2 h_x) = (S_ξ + η S_ξη) / (2 h_x)
+///   ∂v/∂z = Σ_a v_a η_a (1 + ξ_a ξ) / (2 h_z) = (S_η + ξ S_ξη) / (2 h_z)
+/// ```
+///
+/// with `S_ξ = Σ v_a ξ_a`, `S_η = Σ v_a η_a`, `S_ξη = Σ v_a ξ_a η_a`: four
+/// coefficients per component, stored `[x₀, x_η, z₀, z_ξ]` for `v_x` then `v_z`.
+#[derive(Clone, Debug, Default)]
+pub struct ElementGradients {
+    coefficients: Vec<[f64; 8]>,
+}
+
+impl ElementGradients {
+    /// `(∂vx/∂x, ∂vx/∂z, ∂vz/∂x, ∂vz/∂z)` at a location (as [`Mesh::velocity_gradient`]).
+    #[inline(always)]
+    pub fn at(&self, loc: Location) -> [f64; 4] {
+        let c = &self.coefficients[loc.element];
+        [
+            c[0] + c[1] * loc.eta,
+            c[2] + c[3] * loc.xi,
+            c[4] + c[5] * loc.eta,
+            c[6] + c[7] * loc.xi,
+        ]
+    }
+}
+
 /// Where a point lies in the mesh: its element and its local coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Location {
@@ -189,6 +219,11 @@ impl Mesh {
             return x;
         }
         let [x0, x1] = self.x_range();
+        // Most points are inside already: no division for them (`%` on
+        // floats is a libm call, 5 % of a periodic step's time).
+        if x >= x0 && x < x1 {
+            return x;
+        }
         let w = x1 - x0;
         let mut r = (x - x0) % w;
         if r < 0.0 {
@@ -284,6 +319,44 @@ impl Mesh {
         v
     }
 
+    /// The velocity gradient of a nodal field in every element, as the
+    /// coefficients [`ElementGradients::at`] evaluates at a point: the
+    /// per-particle passes (stress update, yield, spin) then read eight
+    /// numbers per element instead of the element's four nodes, its size
+    /// and its index arithmetic per particle.
+    pub fn element_gradients(&self, field: &[f64]) -> ElementGradients {
+        use rayon::prelude::*;
+        let coefficients = (0..self.n_elements())
+            .into_par_iter()
+            .map(|e| {
+                let nodes = self.element_field_nodes(e);
+                let (hx, hz) = self.element_size(e);
+                // Σ_a v_a ξ_a, Σ_a v_a η_a, Σ_a v_a ξ_a η_a per component.
+                let mut s = [[0.0; 3]; 2];
+                for (a, &(xa, ea)) in LOCAL_NODES.iter().enumerate() {
+                    for (c, sc) in s.iter_mut().enumerate() {
+                        let v = field[2 * nodes[a] + c];
+                        sc[0] += v * xa;
+                        sc[1] += v * ea;
+                        sc[2] += v * xa * ea;
+                    }
+                }
+                let (fx, fz) = (1.0 / (2.0 * hx), 1.0 / (2.0 * hz));
+                [
+                    s[0][0] * fx,
+                    s[0][2] * fx,
+                    s[0][1] * fz,
+                    s[0][2] * fz,
+                    s[1][0] * fx,
+                    s[1][2] * fx,
+                    s[1][1] * fz,
+                    s[1][2] * fz,
+                ]
+            })
+            .collect();
+        ElementGradients { coefficients }
+    }
+
     /// Velocity gradient `(∂vx/∂x, ∂vx/∂z, ∂vz/∂x, ∂vz/∂z)` of a nodal field at a point.
     #[inline]
     pub fn velocity_gradient(&self, field: &[f64], loc: Location) -> [f64; 4] {
@@ -348,6 +421,38 @@ mod tests {
             assert!((gx - x).abs() < 1e-14 && (gz - z).abs() < 1e-14);
         }
         assert!(m.locate(2.1, 0.0).is_none());
+    }
+
+    /// A bilinear field is in the Q1 space: its gradient from the element
+    /// coefficients must be the closed form everywhere, on unequal elements.
+    #[test]
+    fn element_gradients_of_a_bilinear_field_are_exact() {
+        let m = Mesh::from_relative(
+            vec![0.0, 0.1, 0.5, 1.0],
+            vec![0.0, 0.3, 1.0],
+            [0.0, 2.0],
+            [-1.0, 1.0],
+            false,
+        );
+        // v_x = 1 + 2x − 3z + 0.5xz, v_z = −2 + x + 4z − 1.5xz.
+        let field: Vec<f64> = (0..m.n_nodes())
+            .flat_map(|n| {
+                let (x, z) = m.node_position(n);
+                [1.0 + 2.0 * x - 3.0 * z + 0.5 * x * z, -2.0 + x + 4.0 * z - 1.5 * x * z]
+            })
+            .collect();
+        let g = m.element_gradients(&field);
+        for &(x, z) in &[(0.05, -0.9), (1.9, 0.99), (0.2, -0.4), (1.3, 0.1)] {
+            let loc = m.locate(x, z).unwrap();
+            let want = [2.0 + 0.5 * z, -3.0 + 0.5 * x, 1.0 - 1.5 * z, 4.0 - 1.5 * x];
+            for (got, want) in g.at(loc).iter().zip(want) {
+                assert!((got - want).abs() < 1e-12, "{got} against {want} at ({x}, {z})");
+            }
+            let direct = m.velocity_gradient(&field, loc);
+            for (a, b) in g.at(loc).iter().zip(direct) {
+                assert!((a - b).abs() < 1e-12);
+            }
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 
 use crate::material::YieldLaw;
-use crate::mesh::{LOCAL_NODES, Location, Mesh};
+use crate::mesh::{ElementGradients, LOCAL_NODES, Location, Mesh};
 use crate::rheology::{MaterialTable, rotate_history, strain_rate};
 use crate::stokes::{ElementCoefficients, StokesSolution};
 use crate::swarm::Swarm;
@@ -21,14 +21,14 @@ pub struct Plasticity {
 /// The solve's trial stress `2 η_eff D̂ + a τ̃` of particle `p` (the stress
 /// after the interval `h` at the strain rate of `velocity`).
 #[inline]
-fn trial_stress(mesh: &Mesh, swarm: &Swarm, table: &MaterialTable, velocity: &[f64], p: usize) -> (f64, f64) {
+fn trial_stress(gradients: &ElementGradients, swarm: &Swarm, table: &MaterialTable, p: usize) -> (f64, f64) {
     let mat = swarm.material[p] as usize;
     let loc = Location {
         element: swarm.element[p] as usize,
         xi: swarm.xi[p],
         eta: swarm.eta[p],
     };
-    let (dxx, dxz, _, _) = strain_rate(mesh.velocity_gradient(velocity, loc));
+    let (dxx, dxz, _, _) = strain_rate(gradients.at(loc));
     let eta_eff = table.eta(p, mat);
     let a = table.history(p, mat);
     let h = &swarm.history;
@@ -61,17 +61,16 @@ pub(crate) fn particle_pressure(swarm: &Swarm, element_pressure: &[f64], p: usiz
 /// when it gets there ([`crate::history::update_history`]). At steady yield the two agree.
 #[inline]
 fn yield_state(
-    mesh: &Mesh,
+    gradients: &ElementGradients,
     swarm: &Swarm,
     table: &MaterialTable,
     plasticity: &Plasticity,
-    velocity: &[f64],
     element_pressure: &[f64],
     p: usize,
 ) -> Option<(f64, f64, f64)> {
     let mat = swarm.material[p] as usize;
     let law = plasticity.laws[mat].as_ref()?;
-    let (txx, txz) = trial_stress(mesh, swarm, table, velocity, p);
+    let (txx, txz) = trial_stress(gradients, swarm, table, p);
     let ty = law.yield_stress(
         particle_pressure(swarm, element_pressure, p),
         swarm.history.plastic_strain[p],
@@ -121,6 +120,7 @@ pub fn newton_tangent(
     let n_el = mesh.n_elements();
     coeffs.tangent.resize(n_el, [0.0; 64]);
     let floor = plasticity.viscosity_floor;
+    let gradients = mesh.element_gradients(velocity);
     coeffs
         .tangent
         .par_iter_mut()
@@ -131,8 +131,7 @@ pub fn newton_tangent(
             let (hx, hz) = mesh.element_size(e);
             let nodes = mesh.element_field_nodes(e);
             for p in swarm.cell_start[e]..swarm.cell_start[e + 1] {
-                let Some((lambda, txx, txz)) =
-                    yield_state(mesh, swarm, table, plasticity, velocity, element_pressure, p)
+                let Some((lambda, txx, txz)) = yield_state(&gradients, swarm, table, plasticity, element_pressure, p)
                 else {
                     continue;
                 };
@@ -180,8 +179,9 @@ pub fn yield_scales(
 ) {
     let (velocity, element_pressure) = (&solution.velocity[..], &solution.pressure[..]);
     out.resize(swarm.len(), 1.0);
+    let gradients = mesh.element_gradients(velocity);
     out.par_iter_mut().enumerate().for_each(|(p, l)| {
-        *l = yield_state(mesh, swarm, table, plasticity, velocity, element_pressure, p).map_or(1.0, |y| y.0);
+        *l = yield_state(&gradients, swarm, table, plasticity, element_pressure, p).map_or(1.0, |y| y.0);
     });
 }
 

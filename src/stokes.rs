@@ -48,6 +48,7 @@
 use std::time::Instant;
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
 };
@@ -135,6 +136,8 @@ pub struct StokesSettings {
     /// Divergence residual tolerance relative to the largest element velocity gradient.
     pub divergence_tolerance: f64,
     pub max_iterations: usize,
+    /// Reuse of an old factor for a changed matrix ([`FactorReuse`]).
+    pub reuse: FactorReuse,
 }
 
 impl Default for StokesSettings {
@@ -143,9 +146,67 @@ impl Default for StokesSettings {
             penalty: 1e4,
             divergence_tolerance: 1e-8,
             max_iterations: 60,
+            reuse: FactorReuse::default(),
         }
     }
 }
+
+/// When the matrix of a solve differs from the one factorised, the old
+/// factor `L Lᵀ = K₀` preconditions conjugate gradients on the new
+/// `K = K₀ + ΔK` instead of a new factorisation.
+///
+/// Why it works: the preconditioned operator is `L⁻¹ K L⁻ᵀ = I + L⁻¹ ΔK L⁻ᵀ`.
+/// Between steps the particles drift a little (their viscosity moments
+/// change, their mean does not), so `ΔK` is small and CG converges in one
+/// to three iterations, each one matrix product and one pair of triangular
+/// solves.
+///
+/// When it pays: a direct solve costs a factorisation `F` (flops, `Σ c_j²`)
+/// plus one pair of triangular solves per pressure iteration; CG costs the
+/// same triangular solves plus one more pair per CG iteration. So CG wins
+/// while its iterations over one Stokes solve cost less than `F`. A pair
+/// of triangular solves reads the factor twice (`24 B` per entry) and runs
+/// at memory speed, a factorisation at the sparse flop rate; with this
+/// machine's 13 GB/s and about 10 GFLOP/s a CG iteration costs
+/// `nnz(L) · 24 B / 13 GB/s` against `F / 10 GFLOP/s`, so the budget is
+/// `F / (18.5 nnz(L))` iterations: 3 at 64², 6 at 128², 10 at 256²
+/// ([`StokesSolver::reuse_budget`]). A solve that would go over it
+/// factorises there and then, and the factor serves the following solves.
+///
+/// Where the matrix moves a lot between solves (Picard iterations of a
+/// yielding scene), CG fails and its iterations are wasted: after a
+/// failure the next `2^k − 1` changed matrices (k failures in a row, up to
+/// 63) are factorised without trying. The decisions depend only on
+/// iteration counts, never on timings, so a run and its restart from a
+/// checkpoint make the same ones.
+#[derive(Clone, Copy, Debug)]
+pub struct FactorReuse {
+    /// Whether a changed matrix may be solved with the old factor.
+    pub enabled: bool,
+    /// CG stops at `‖r‖_{K₀⁻¹} ≤ tolerance · ‖x‖_K` (the error in the
+    /// energy norm relative to the solution's) once it has also reduced
+    /// the start's residual `‖r₀‖_{K₀⁻¹}` by `reduction`.
+    pub tolerance: f64,
+    pub reduction: f64,
+}
+
+impl Default for FactorReuse {
+    fn default() -> Self {
+        FactorReuse {
+            enabled: true,
+            tolerance: 1e-12,
+            reduction: 1e-6,
+        }
+    }
+}
+
+/// Bytes a CG iteration's triangular solves read per factor entry over
+/// the flops of a factorisation's, at this machine's rates
+/// ([`FactorReuse`]): `24 B / 13 GB/s · 10 GFLOP/s`.
+const CG_FLOPS_PER_FACTOR_ENTRY: f64 = 18.5;
+
+/// Most changed matrices factorised without trying CG after failures.
+const MAX_BACKOFF: u32 = 63;
 
 /// How far above the divergence tolerance a stalled pressure iteration is
 /// still accepted (as stalled, not converged; see [`StokesStats::stalled`]).
@@ -169,8 +230,12 @@ pub struct StokesStats {
     pub factorisation_s: f64,
     pub solve_s: f64,
     /// The matrix was factorised (false: the previous factor was reused,
-    /// the matrix being the same bit for bit).
+    /// directly when the matrix was the same bit for bit, as a
+    /// preconditioner otherwise).
     pub factorised: bool,
+    /// Conjugate-gradient iterations with the old factor ([`FactorReuse`];
+    /// 0: every velocity solve was direct).
+    pub cg_iterations: usize,
 }
 
 /// An assembled system ([`StokesSolver::assemble`]): element penalties and
@@ -300,6 +365,52 @@ pub struct StokesSolver {
     /// viscosity at fixed integration points, a linear scene's steps)
     /// reuses the factor instead of refactorising.
     factored_values: Vec<f64>,
+    /// Changed matrices still to be factorised without trying CG, and the
+    /// CG failures in a row that set it ([`FactorReuse`]).
+    skip_reuse: u32,
+    failures: u32,
+    /// CG iterations one Stokes solve may spend ([`StokesSolver::reuse_budget`]).
+    reuse_budget: usize,
+    /// Work buffers of the conjugate gradients.
+    cg: CgBuffers,
+    work: SolverWork,
+}
+
+/// The linear-algebra work of a solver so far (counts only: a step's is
+/// the difference of two readings, [`SolverWork::since`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SolverWork {
+    /// Stokes solves (each with its pressure iterations).
+    pub solves: u64,
+    /// Numeric factorisations.
+    pub factorisations: u64,
+    /// Conjugate-gradient iterations with an old factor ([`FactorReuse`]).
+    pub cg_iterations: u64,
+    /// Pairs of triangular solves with the factor (direct solves and CG
+    /// preconditioner applications).
+    pub triangular_solves: u64,
+}
+
+impl SolverWork {
+    /// The work done between `earlier` and this reading.
+    pub fn since(self, earlier: SolverWork) -> SolverWork {
+        SolverWork {
+            solves: self.solves - earlier.solves,
+            factorisations: self.factorisations - earlier.factorisations,
+            cg_iterations: self.cg_iterations - earlier.cg_iterations,
+            triangular_solves: self.triangular_solves - earlier.triangular_solves,
+        }
+    }
+}
+
+/// Vectors of the preconditioned conjugate gradients (kept between solves).
+#[derive(Clone, Debug, Default)]
+struct CgBuffers {
+    x: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
 }
 
 /// Error from the linear algebra.
@@ -413,7 +524,18 @@ impl StokesSolver {
             pattern.as_ref(),
             Side::Lower,
             SymmetricOrdering::Custom(perm),
-            CholeskySymbolicParams::default(),
+            // Always supernodal: faer picks the simplicial (column by
+            // column) factorisation below a flop-per-entry ratio that the
+            // grids up to 32² fall under, where it ran at 2 GFLOP/s; the
+            // supernodal one factorises those grids 2.0–2.3× faster
+            // (16²: 0.24 → 0.12 ms, 32²: 1.80 → 0.79 ms, compression
+            // scene) and chooses itself from 64² up. Larger relaxed
+            // supernodes (more explicit zeros for denser blocks) were
+            // measured too and were no faster at any size.
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .map_err(|e| StokesError::Factorisation(format!("{e:?}")))?;
         // Sequential: on this 2-core machine faer's parallel factorisation was
@@ -426,7 +548,7 @@ impl StokesSolver {
         ]);
         let workspace = MemBuffer::try_new(req).map_err(|_| StokesError::OutOfMemory)?;
         let l_values = vec![0.0; symbolic.len_val()];
-        Ok(StokesSolver {
+        let mut solver = StokesSolver {
             equation,
             n_equations,
             pattern,
@@ -441,7 +563,55 @@ impl StokesSolver {
             rate_reference: 0.0,
             element_matrices: Vec::new(),
             factored_values: Vec::new(),
-        })
+            skip_reuse: 0,
+            failures: 0,
+            reuse_budget: 0,
+            cg: CgBuffers::default(),
+            work: SolverWork::default(),
+        };
+        solver.reuse_budget = solver.reuse_budget();
+        Ok(solver)
+    }
+
+    /// CG iterations worth one factorisation ([`FactorReuse`]):
+    /// `F / (18.5 nnz(L))`, at least 2.
+    pub fn reuse_budget(&self) -> usize {
+        let per_iteration = CG_FLOPS_PER_FACTOR_ENTRY * self.factor_nnz() as f64;
+        ((self.factor_flops() / per_iteration) as usize).max(2)
+    }
+
+    /// The matrix the current factor is of (empty: none yet), and the
+    /// changed matrices still to be factorised without CG and the CG
+    /// failures in a row ([`FactorReuse`]): the solver's state
+    /// that decides its next solves ([`FactorReuse`]), for a checkpoint.
+    pub fn factor_state(&self) -> (&[f64], [u32; 2]) {
+        (&self.factored_values, [self.skip_reuse, self.failures])
+    }
+
+    /// Puts back a [`StokesSolver::factor_state`]: factorises the stored
+    /// matrix, so that a resumed run preconditions with the factor the
+    /// interrupted one had.
+    pub fn restore_factor_state(&mut self, matrix: &[f64], backoff: [u32; 2]) -> Result<(), StokesError> {
+        if !matrix.is_empty() {
+            if matrix.len() != self.values.len() {
+                return Err(StokesError::Factorisation(format!(
+                    "the stored matrix has {} entries, the velocity system {}",
+                    matrix.len(),
+                    self.values.len()
+                )));
+            }
+            self.values.copy_from_slice(matrix);
+            let mut stats = StokesStats::default();
+            self.factorise(&mut stats)?;
+            self.work = SolverWork::default();
+        }
+        [self.skip_reuse, self.failures] = backoff;
+        Ok(())
+    }
+
+    /// The work this solver has done so far.
+    pub fn work(&self) -> SolverWork {
+        self.work
     }
 
     pub fn n_equations(&self) -> usize {
@@ -606,22 +776,16 @@ impl StokesSolver {
                 x[q as usize] = solution.velocity[g];
             }
         }
-        // y = K x with K stored as its lower triangle.
         let mut y = vec![0.0; self.n_equations];
-        let (col_ptr, row_idx) = (self.pattern.col_ptr(), self.pattern.row_idx());
-        for c in 0..self.n_equations {
-            let range = col_ptr[c] as usize..col_ptr[c + 1] as usize;
-            for (&r, &v) in row_idx[range.clone()].iter().zip(&self.values[range]) {
-                let r = r as usize;
-                y[r] += v * x[c];
-                if r != c {
-                    y[c] += v * x[r];
-                }
-            }
-        }
+        self.multiply(&x, &mut y);
         let num: f64 = y.iter().zip(&rhs).map(|(a, b)| (a - b) * (a - b)).sum();
         let den: f64 = rhs.iter().map(|b| b * b).sum();
         if den > 0.0 { (num / den).sqrt() } else { num.sqrt() }
+    }
+
+    /// `y = K x` with the current matrix, stored as its lower triangle.
+    fn multiply(&self, x: &[f64], y: &mut [f64]) {
+        multiply_lower(self.pattern.col_ptr(), self.pattern.row_idx(), &self.values, x, y);
     }
 
     /// The right-hand side with the pressure term of the AL system for
@@ -675,38 +839,43 @@ impl StokesSolver {
 
         // Numeric factorisation into the buffers of the symbolic analysis,
         // unless the matrix is the one already factorised.
-        let t1 = Instant::now();
-        if self.factored_values != self.values {
-            self.factored_values.clear();
-            let a = SparseColMatRef::new(self.pattern.as_ref(), &self.values);
-            let stack = MemStack::new(&mut self.workspace);
-            self.symbolic
-                .factorize_numeric_llt(
-                    &mut self.l_values,
-                    a,
-                    Side::Lower,
-                    Default::default(),
-                    self.par,
-                    stack,
-                    Default::default(),
-                )
-                .map_err(|_| StokesError::NotPositiveDefinite)?;
-            self.factored_values.clone_from(&self.values);
-            stats.factorised = true;
+        // The matrix the factor is of: the same bit for bit (reused
+        // directly), a nearby one (reused as CG's preconditioner,
+        // [`FactorReuse`]), or none.
+        let reuse = self.settings.reuse;
+        let exact = self.factored_values == self.values;
+        let mut preconditioned = !exact && reuse.enabled && self.skip_reuse == 0 && !self.factored_values.is_empty();
+        if !exact && !preconditioned {
+            self.skip_reuse = self.skip_reuse.saturating_sub(1);
+            self.factorise(&mut stats)?;
         }
-        stats.factorisation_s = t1.elapsed().as_secs_f64();
+        let mut failed = false;
 
         // Augmented-Lagrangian iterations on the element pressures.
         let t2 = Instant::now();
+        let factorised_before = stats.factorisation_s;
         let iterated = keep.iter().any(|&k| k > 0.0);
         let mut rhs = Vec::with_capacity(self.n_equations);
-        for it in 0..self.settings.max_iterations.max(1) {
+        let mut max_iterations = self.settings.max_iterations.max(1);
+        let mut it = 0;
+        while it < max_iterations {
             self.pressure_rhs(mesh, coeffs, asm, &solution.pressure, &mut rhs);
-            {
-                let llt = LltRef::new(&self.symbolic, &self.l_values);
-                let stack = MemStack::new(&mut self.workspace);
-                let rhs_mat = MatMut::from_column_major_slice_mut(&mut rhs, self.n_equations, 1);
-                llt.solve_in_place_with_conj(Conj::No, rhs_mat, self.par, stack);
+            if preconditioned {
+                let left = self.reuse_budget.saturating_sub(stats.cg_iterations);
+                let (iterations, converged) = self.conjugate_gradients(&rhs, &solution.velocity, left);
+                stats.cg_iterations += iterations;
+                if converged {
+                    std::mem::swap(&mut rhs, &mut self.cg.x);
+                } else {
+                    // Over the budget: this matrix is factorised and
+                    // serves the rest of the solve directly.
+                    preconditioned = false;
+                    failed = true;
+                    self.factorise(&mut stats)?;
+                }
+            }
+            if !preconditioned {
+                self.solve_with_factor(&mut rhs);
             }
             self.scatter_velocity(mesh, constraints, &rhs, &mut solution.velocity);
             // Pressure update and divergence residual, element by element.
@@ -747,10 +916,22 @@ impl StokesSolver {
             // velocity gradient cannot fall further. Stop when an iteration
             // no longer halves it and it is within STALL_FACTOR × tolerance,
             // and say so: the solution is accepted as stalled, not converged.
-            if it > 0
+            let stalling = it > 0
                 && stats.divergence_residual > 0.5 * previous
-                && stats.divergence_residual <= STALL_FACTOR * self.settings.divergence_tolerance
-            {
+                && stats.divergence_residual <= STALL_FACTOR * self.settings.divergence_tolerance;
+            it += 1;
+            // With inexact (CG) velocity solves a stall or the iteration
+            // limit may be the inner solves' error, not the round-off floor:
+            // the matrix is factorised and the iteration goes on from these
+            // pressures with exact solves, for up to the limit again.
+            if preconditioned && (stalling || it == max_iterations) {
+                preconditioned = false;
+                failed = true;
+                self.factorise(&mut stats)?;
+                max_iterations = it + self.settings.max_iterations.max(1);
+                continue;
+            }
+            if stalling {
                 stats.stalled = true;
                 break;
             }
@@ -758,8 +939,126 @@ impl StokesSolver {
                 break;
             }
         }
-        stats.solve_s = t2.elapsed().as_secs_f64();
+        stats.solve_s = t2.elapsed().as_secs_f64() - (stats.factorisation_s - factorised_before);
+        if failed {
+            self.failures += 1;
+            self.skip_reuse = ((1u32 << self.failures.min(6)) - 1).min(MAX_BACKOFF);
+        } else if stats.cg_iterations > 0 {
+            self.failures = 0;
+        }
+        self.work.solves += 1;
+        self.work.cg_iterations += stats.cg_iterations as u64;
         Ok(stats)
+    }
+
+    /// Numeric factorisation of the current matrix into the buffers of the
+    /// symbolic analysis; its time is added to `stats`.
+    fn factorise(&mut self, stats: &mut StokesStats) -> Result<(), StokesError> {
+        let t = Instant::now();
+        self.factored_values.clear();
+        let a = SparseColMatRef::new(self.pattern.as_ref(), &self.values);
+        let stack = MemStack::new(&mut self.workspace);
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.l_values,
+                a,
+                Side::Lower,
+                Default::default(),
+                self.par,
+                stack,
+                Default::default(),
+            )
+            .map_err(|_| StokesError::NotPositiveDefinite)?;
+        self.factored_values.clone_from(&self.values);
+        self.work.factorisations += 1;
+        stats.factorised = true;
+        stats.factorisation_s += t.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// `v ← K₀⁻¹ v` with the factor.
+    fn solve_with_factor(&mut self, v: &mut [f64]) {
+        self.work.triangular_solves += 1;
+        let llt = LltRef::new(&self.symbolic, &self.l_values);
+        let stack = MemStack::new(&mut self.workspace);
+        let mat = MatMut::from_column_major_slice_mut(v, self.n_equations, 1);
+        llt.solve_in_place_with_conj(Conj::No, mat, self.par, stack);
+    }
+
+    /// Solves `K x = b` by conjugate gradients preconditioned with the
+    /// factor of an earlier matrix ([`FactorReuse`]), from the free
+    /// components of `start` (the last velocity: the previous iterate or
+    /// step). The solution is left in `self.cg.x`; returns the iterations
+    /// and whether they reached the tolerance within `max_iterations`.
+    ///
+    /// The stopping test uses the preconditioned residual
+    /// `rᵀz = rᵀ K₀⁻¹ r`, which for `K₀ ≈ K` is the squared energy norm of
+    /// the error, against `bᵀ x = xᵀ K x` at the iterate, the squared energy
+    /// norm of the solution: a relative error in the norm the problem
+    /// minimises.
+    fn conjugate_gradients(&mut self, b: &[f64], start: &[f64], max_iterations: usize) -> (usize, bool) {
+        let n = self.n_equations;
+        let mut cg = std::mem::take(&mut self.cg);
+        for v in [&mut cg.x, &mut cg.r, &mut cg.z, &mut cg.p, &mut cg.q] {
+            v.resize(n, 0.0);
+        }
+        for (g, &q) in self.equation.iter().enumerate() {
+            if q != SKIP {
+                cg.x[q as usize] = start[g];
+            }
+        }
+        // r = b − K x, z = K₀⁻¹ r, p = z.
+        self.multiply(&cg.x, &mut cg.q);
+        for ((r, &bi), &kx) in cg.r.iter_mut().zip(b).zip(&cg.q) {
+            *r = bi - kx;
+        }
+        cg.z.copy_from_slice(&cg.r);
+        self.solve_with_factor(&mut cg.z);
+        let mut rz = dot(&cg.r, &cg.z);
+        // Converged when the error is small against the solution, in the
+        // energy norm (`xᵀ K x = bᵀ x` at the iterate: no extra triangular
+        // solve), and against the start's: the pressure iteration's later
+        // solves change the velocity by little, and a test against the
+        // solution alone would accept the start and stall the iteration.
+        let reuse = self.settings.reuse;
+        let (tol2, reduction2, rz0) = (reuse.tolerance.powi(2), reuse.reduction.powi(2), rz);
+        let converged = |rz: f64, x: &[f64]| rz <= tol2 * dot(b, x).max(0.0) && rz <= reduction2 * rz0;
+        let mut result = None;
+        if rz == 0.0 {
+            result = Some(0); // the start solves it exactly (or b = 0)
+        }
+        cg.p.copy_from_slice(&cg.z);
+        let mut k = 0;
+        while result.is_none() && k < max_iterations {
+            k += 1;
+            self.multiply(&cg.p, &mut cg.q);
+            let pq = dot(&cg.p, &cg.q);
+            if !(pq > 0.0) {
+                break; // not positive definite along p: let the factorisation judge
+            }
+            let alpha = rz / pq;
+            for i in 0..n {
+                cg.x[i] += alpha * cg.p[i];
+                cg.r[i] -= alpha * cg.q[i];
+            }
+            cg.z.copy_from_slice(&cg.r);
+            self.solve_with_factor(&mut cg.z);
+            let rz_new = dot(&cg.r, &cg.z);
+            if converged(rz_new, &cg.x) {
+                result = Some(k);
+                break;
+            }
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for (p, &z) in cg.p.iter_mut().zip(&cg.z) {
+                *p = z + beta * *p;
+            }
+        }
+        self.cg = cg;
+        match result {
+            Some(iterations) => (iterations, true),
+            None => (k, false),
+        }
     }
 
     /// Writes the solution vector and the prescribed values into the nodal field.
@@ -778,6 +1077,29 @@ impl StokesSolver {
             }
         }
     }
+}
+
+/// `y = K x` for a symmetric `K` stored as its lower triangle (CSC).
+fn multiply_lower(col_ptr: &[u32], row_idx: &[u32], values: &[f64], x: &[f64], y: &mut [f64]) {
+    y.iter_mut().for_each(|v| *v = 0.0);
+    for c in 0..x.len() {
+        let range = col_ptr[c] as usize..col_ptr[c + 1] as usize;
+        let (xc, mut yc) = (x[c], 0.0);
+        for (&r, &v) in row_idx[range.clone()].iter().zip(&values[range]) {
+            let r = r as usize;
+            if r != c {
+                y[r] += v * xc;
+                yc += v * x[r];
+            } else {
+                yc += v * xc;
+            }
+        }
+        y[c] += yc;
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Geometric nested dissection of the node grid (George 1973): split the

@@ -108,9 +108,20 @@ pub struct Swarm {
     pub cell_start: Vec<usize>,
 }
 
+/// A new particle: its position, its local coordinates in its element and
+/// the particle it copies.
+#[derive(Clone, Copy, Debug)]
+struct NewParticle {
+    x: f64,
+    z: f64,
+    xi: f64,
+    eta: f64,
+    source: usize,
+}
+
 /// A population-control plan for one element: its index, the particles it
-/// keeps, and the new ones (position and the particle each copies).
-type Plan = (usize, Vec<usize>, Vec<(f64, f64, usize)>);
+/// keeps, and the new ones.
+type Plan = (usize, Vec<usize>, Vec<NewParticle>);
 
 /// What one population-control pass did.
 #[derive(Clone, Copy, Debug, Default)]
@@ -306,34 +317,45 @@ impl Swarm {
                 }
             })
             .collect();
-        // Rebuild: untouched elements are copied as they are.
+        // Rebuild, still sorted by element: untouched elements are copied as
+        // they are, a planned one gets its kept and new particles.
         let mut keep: Vec<usize> = Vec::with_capacity(self.len());
-        let mut added: Vec<(usize, f64, f64, usize)> = Vec::new(); // (position in output, x, z, source)
+        let mut added: Vec<(usize, u32, NewParticle)> = Vec::new(); // (position in output, element, particle)
+        let mut cell_start = Vec::with_capacity(n_el + 1);
+        cell_start.push(0);
         let mut plan_iter = plans.into_iter().peekable();
         for e in 0..n_el {
             if plan_iter.peek().is_some_and(|p| p.0 == e) {
                 let (_, kept, new) = plan_iter.next().expect("peeked");
                 report.removed += (self.cell_start[e + 1] - self.cell_start[e]) - kept.len();
                 keep.extend(kept);
-                for (x, z, src) in new {
-                    added.push((keep.len(), x, z, src));
+                for particle in new {
+                    added.push((keep.len(), e as u32, particle));
                     keep.push(usize::MAX);
                 }
             } else {
                 keep.extend(self.cell_start[e]..self.cell_start[e + 1]);
             }
+            cell_start.push(keep.len());
         }
         report.added = added.len();
         // The source of an added particle gives its material and history.
-        let mut source = keep.clone();
-        for &(pos, _, _, src) in &added {
-            source[pos] = src;
+        let mut source = keep;
+        for &(pos, _, particle) in &added {
+            source[pos] = particle.source;
         }
         self.x = gather(&self.x, &source);
         self.z = gather(&self.z, &source);
-        for &(pos, x, z, _) in &added {
-            self.x[pos] = x;
-            self.z[pos] = z;
+        self.xi = gather(&self.xi, &source);
+        self.eta = gather(&self.eta, &source);
+        self.element = gather(&self.element, &source);
+        for &(pos, e, particle) in &added {
+            self.x[pos] = particle.x;
+            self.z[pos] = particle.z;
+            self.xi[pos] = particle.xi;
+            self.eta[pos] = particle.eta;
+            // In the element it was made for (its source may lie in a neighbour).
+            self.element[pos] = e;
         }
         self.material = gather(&self.material, &source);
         self.weight = gather(&self.weight, &source);
@@ -342,8 +364,9 @@ impl Swarm {
                 *c = gather(c, &source);
             }
         }
-        // Re-locate (sorting is a no-op when every new particle sits in its element).
-        self.relocate(mesh);
+        // No relocation: a new particle is made at known local coordinates
+        // in its element, so the layout is sorted and located as built.
+        self.cell_start = cell_start;
         report
     }
 
@@ -381,7 +404,7 @@ impl Swarm {
 
     /// New particles for an element: up to `target` particles in all, and at
     /// least one in each quadrant. Returns positions and the particle each copies.
-    fn refill(&self, mesh: &Mesh, e: usize, target: usize) -> Vec<(f64, f64, usize)> {
+    fn refill(&self, mesh: &Mesh, e: usize, target: usize) -> Vec<NewParticle> {
         let range = self.cell_start[e]..self.cell_start[e + 1];
         let (hx, hz) = mesh.element_size(e);
         let (kx, kz) = sub_grid(target.max(4), hx, hz);
@@ -425,8 +448,14 @@ impl Swarm {
             let (cx, ce) = candidates.swap_remove(k);
             occupied |= quadrant(cx, ce);
             let (x, z) = mesh.global_position(e, cx, ce);
-            if let Some(src) = self.nearest(mesh, e, x, z) {
-                out.push((x, z, src));
+            if let Some(source) = self.nearest(mesh, e, x, z) {
+                out.push(NewParticle {
+                    x,
+                    z,
+                    xi: cx,
+                    eta: ce,
+                    source,
+                });
             }
             pts.push((cx, ce));
         }

@@ -32,6 +32,10 @@ const COMPRESSION: &str = include_str!("../../scenes/compression-viscous.toml");
 /// coordinates and write the weight (24 B).
 pub const PARTICLE_BYTES_PER_STEP: f64 = 26.0 + 32.0 + 36.0 + 24.0;
 
+/// Bytes one pair of triangular solves reads per factor entry: the value
+/// (8 B) and its row index (4 B), once forward and once backward.
+pub const TRIANGULAR_BYTES_PER_ENTRY: f64 = 2.0 * (8.0 + 4.0);
+
 /// One row of the bench table.
 #[derive(Clone, Debug)]
 pub struct BenchRow {
@@ -42,7 +46,18 @@ pub struct BenchRow {
     pub factor_flops: f64,
     /// Medians over the timed steps.
     pub times: StageTimes,
+    /// Mean factorisations and pairs of triangular solves per timed step.
+    pub factorisations: f64,
+    pub triangular_solves: f64,
+    /// The solve's floor (assembly + factorisation + solve): the step's
+    /// factorisations at the dense flop rate plus its triangular solves'
+    /// bytes at the copy bandwidth.
+    pub solve_floor_s: f64,
+    /// The step's floor: the particle passes' bytes plus the solve's floor.
     pub floor_s: f64,
+    /// Peak resident memory of the process after this resolution (bytes;
+    /// the resolutions run in increasing size, so it is this one's peak).
+    pub peak_memory: Option<u64>,
     /// Max relative error of the first analytic probe over the timed steps.
     pub error: Option<f64>,
 }
@@ -98,10 +113,13 @@ pub fn time_resolution(
     let mut model = Model::new(s.spec)?;
     let mut samples: Vec<StageTimes> = Vec::new();
     let mut error: Option<f64> = None;
+    let (mut factorisations, mut triangular_solves) = (0u64, 0u64);
     for k in 0..warmup + steps {
         let r = model.step().with_context(|| format!("bench at {n}²"))?;
         if k >= warmup {
             samples.push(r.times);
+            factorisations += r.linear.factorisations;
+            triangular_solves += r.linear.triangular_solves;
             if let (Some(a), Some(v)) = (
                 r.analytic.iter().flatten().next(),
                 r.analytic.iter().position(Option::is_some),
@@ -114,7 +132,11 @@ pub fn time_resolution(
     let times = sweep::median_times(&samples);
     let (equations, _, factor_nnz) = model.system_size();
     let factor_flops = model.factor_flops();
-    let floor_s = model.swarm().len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + factor_flops / rates.1;
+    let per_step = |count: u64| count as f64 / steps.max(1) as f64;
+    let (factorisations, triangular_solves) = (per_step(factorisations), per_step(triangular_solves));
+    let solve_floor_s = factorisations * factor_flops / rates.1
+        + triangular_solves * factor_nnz as f64 * TRIANGULAR_BYTES_PER_ENTRY / rates.0;
+    let floor_s = model.swarm().len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + solve_floor_s;
     Ok(BenchRow {
         resolution: n,
         particles: model.swarm().len(),
@@ -122,9 +144,32 @@ pub fn time_resolution(
         factor_nnz,
         factor_flops,
         times,
+        factorisations,
+        triangular_solves,
+        solve_floor_s,
         floor_s,
+        peak_memory: peak_resident_memory(),
         error,
     })
+}
+
+/// The process's peak resident memory (`VmHWM` of `/proc/self/status`;
+/// None where there is no such file).
+fn peak_resident_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Timed steps and warm-up steps at `n²` elements: fewer where one step
+/// takes seconds (512² and up), so the full table stays within minutes.
+fn step_counts(quick: bool, n: usize) -> (usize, usize) {
+    match (quick, n) {
+        (true, _) => (2, 5),
+        (false, n) if n >= 512 => (2, 4),
+        _ => (3, 15),
+    }
 }
 
 /// `vepic bench --timing` (or with `--scene`/`--resolutions`): per-resolution timing of one scene.
@@ -147,59 +192,78 @@ pub fn run_bench(
         rates.0 / 1e9,
         rates.1 / 1e9
     );
-    let resolutions: &[usize] = resolutions.unwrap_or(if quick { &[32, 64, 128] } else { &[32, 64, 128, 256] });
-    let (warmup, steps) = if quick { (2, 5) } else { (3, 15) };
+    let resolutions: &[usize] = resolutions.unwrap_or(if quick {
+        &[32, 64, 128]
+    } else {
+        &[32, 64, 128, 256, 512, 1024]
+    });
     let mut rows = Vec::new();
     for &n in resolutions {
-        eprintln!("timing {n} × {n} …");
+        let (warmup, steps) = step_counts(quick, n);
+        eprintln!("timing {n} × {n} ({warmup} warm-up and {steps} timed steps) …");
         rows.push(time_resolution(&scene, n, per_cell, warmup, steps, rates)?);
     }
     let mut csv = format!(
-        "resolution,particles,equations,factor_nnz,factor_mflop{},total_ms,floor_ms,ratio_to_floor,max_rel_error\n",
+        "resolution,particles,equations,factor_nnz,factor_mflop,factorisations_per_step,triangular_solves_per_step{},total_ms,solve_ms,solve_floor_ms,floor_ms,ratio_to_floor,peak_memory_mib,max_rel_error\n",
         Stage::header(",", "_ms")
     );
+    let stage_columns: String = Stage::ALL.iter().map(|s| format!(" | {} ms", s.label())).collect();
     let mut md = format!(
-        "Scene: {} — {} particles per cell; median of {steps} steps after {warmup} warm-up steps.\n\
-         Machine: {} threads, copy bandwidth {:.2} GB/s, dense Cholesky {:.2} GFLOP/s.\n\n\
-         | elements | particles | equations | nnz(L) | MFLOP{} | **total ms** | floor ms | × floor | max rel. error |\n\
-         |---|---|---|---|---|{}---|---|---|---|\n",
-        Stage::ALL
-            .iter()
-            .map(|s| format!(" | {} ms", s.label()))
-            .collect::<String>(),
-        "---|".repeat(Stage::ALL.len()),
-        scene.title,
-        per_cell,
-        rayon::current_num_threads(),
-        rates.0 / 1e9,
-        rates.1 / 1e9
+        "Scene: {title} — {per_cell} particles per cell; median of the timed steps after the warm-up ones \
+         (15 after 3; 4 after 2 from 512² up).\n\
+         Machine: {threads} threads, copy bandwidth {bandwidth:.2} GB/s, dense Cholesky {flops:.2} GFLOP/s.\n\
+         Solve = assembly + factorisation + solve; its floor is the step's factorisations at the dense rate \
+         plus its triangular solves' bytes at the copy bandwidth.\n\n\
+         | elements | particles | equations | nnz(L) | MFLOP | factorisations | triangular solves{stage_columns} | **total ms** | solve ms | solve floor ms | × solve floor | floor ms | × floor | peak MiB | max rel. error |\n\
+         |---|---|---|---|---|---|---|{dashes}---|---|---|---|---|---|---|---|\n",
+        title = scene.title,
+        threads = rayon::current_num_threads(),
+        bandwidth = rates.0 / 1e9,
+        flops = rates.1 / 1e9,
+        dashes = "---|".repeat(Stage::ALL.len()),
     );
+    let mib = |r: &BenchRow| {
+        r.peak_memory
+            .map_or(String::new(), |b| format!("{:.0}", b as f64 / (1 << 20) as f64))
+    };
     for r in &rows {
         let t = &r.times;
         let err = r.error.map_or(String::new(), |e| format!("{:.3e}", e));
+        let solve_s = t.get(Stage::Assembly) + t.get(Stage::Factorisation) + t.get(Stage::Solve);
         csv.push_str(&format!(
-            "{},{},{},{},{:.2}{},{:.3},{:.3},{:.2},{}\n",
+            "{},{},{},{},{:.2},{:.2},{:.2}{},{:.3},{:.3},{:.3},{:.3},{:.2},{},{}\n",
             r.resolution * r.resolution,
             r.particles,
             r.equations,
             r.factor_nnz,
             r.factor_flops / 1e6,
+            r.factorisations,
+            r.triangular_solves,
             t.cells_ms(",", 3),
             1e3 * t.total,
+            1e3 * solve_s,
+            1e3 * r.solve_floor_s,
             1e3 * r.floor_s,
             t.total / r.floor_s,
+            mib(r),
             err
         ));
         md.push_str(&format!(
-            "| {n}² | {} | {} | {} | {:.1}{} | **{:.2}** | {:.2} | {:.1} | {} |\n",
+            "| {n}² | {} | {} | {} | {:.1} | {:.2} | {:.2}{} | **{:.2}** | {:.2} | {:.2} | {:.1} | {:.2} | {:.1} | {} | {} |\n",
             r.particles,
             r.equations,
             r.factor_nnz,
             r.factor_flops / 1e6,
+            r.factorisations,
+            r.triangular_solves,
             t.cells_ms(" | ", 2),
             1e3 * t.total,
+            1e3 * solve_s,
+            1e3 * r.solve_floor_s,
+            solve_s / r.solve_floor_s,
             1e3 * r.floor_s,
             t.total / r.floor_s,
+            mib(r),
             err,
             n = r.resolution
         ));

@@ -7,7 +7,7 @@ use std::time::Instant;
 use super::{IntegrationPoints, Model};
 use crate::boundary::{Boundary, Side, SideCondition};
 use crate::error::{Phase, Result};
-use crate::mesh::Mesh;
+use crate::mesh::{Location, Mesh};
 use crate::swarm::PopulationReport;
 use crate::timing::Stage;
 
@@ -150,7 +150,7 @@ impl Model {
     /// Stores the spin of the current solution on the particles.
     pub(super) fn store_spin(&mut self) {
         use rayon::prelude::*;
-        let (mesh, vel) = (&self.mesh, &self.solution.velocity);
+        let gradients = self.mesh.element_gradients(&self.solution.velocity);
         let s = &mut self.swarm;
         let (element, xi, eta) = (&s.element, &s.xi, &s.eta);
         s.history.spin.par_iter_mut().enumerate().for_each(|(p, w)| {
@@ -159,7 +159,7 @@ impl Model {
                 xi: xi[p],
                 eta: eta[p],
             };
-            *w = crate::rheology::strain_rate(mesh.velocity_gradient(vel, loc)).3;
+            *w = crate::rheology::strain_rate(gradients.at(loc)).3;
         });
     }
 
@@ -217,8 +217,10 @@ impl Model {
         let vel_mid = mid_velocity.unwrap_or(vel);
         let mesh = &self.mesh;
         let clamp = Clamp::new(&self.boundary, &new_mesh);
-        let advect_point = |x: f64, z: f64| -> (f64, f64) {
-            let v1 = mesh.interpolate_vector(vel, mesh.locate_clamped(x, z));
+        // The midpoint rule from a point at `start` (its location on the
+        // current mesh): the first stage there, the second at the midpoint.
+        let advect_from = |x: f64, z: f64, start: Location| -> (f64, f64) {
+            let v1 = mesh.interpolate_vector(vel, start);
             let xm = x + 0.5 * dt * v1.0;
             let zm = z + 0.5 * dt * v1.1;
             let v2 = mid_mesh.interpolate_vector(vel_mid, mid_mesh.locate_clamped(xm, zm));
@@ -226,18 +228,26 @@ impl Model {
         };
         // Fixed Gauss points stay where they are; only the tracers move.
         if self.integration == IntegrationPoints::Particles {
-            self.swarm
-                .x
-                .par_iter_mut()
-                .zip(self.swarm.z.par_iter_mut())
-                .for_each(|(x, z)| {
-                    let (a, b) = advect_point(*x, *z);
-                    *x = a;
-                    *z = b;
+            // A particle's location on the current mesh is known: the last
+            // relocation (or population control, or a restored checkpoint)
+            // found it, and the mesh has not moved since. Locating it again
+            // was a quarter of the advection's time.
+            let s = &mut self.swarm;
+            let (element, xi, eta) = (&s.element, &s.xi, &s.eta);
+            s.x.par_iter_mut()
+                .zip(s.z.par_iter_mut())
+                .enumerate()
+                .for_each(|(p, (x, z))| {
+                    let start = Location {
+                        element: element[p] as usize,
+                        xi: xi[p],
+                        eta: eta[p],
+                    };
+                    (*x, *z) = advect_from(*x, *z, start);
                 });
         }
         for t in self.tracers.iter_mut().filter(|t| t.inside) {
-            let (a, b) = advect_point(t.x, t.z);
+            let (a, b) = advect_from(t.x, t.z, mesh.locate_clamped(t.x, t.z));
             t.x = new_mesh.wrap_x(a);
             t.z = b;
             t.inside = new_mesh.contains(t.x, t.z);

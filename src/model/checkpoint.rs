@@ -16,7 +16,9 @@
 //!   topography, tracers                coefficients, table, stage_times,
 //!   thermal: nodal temperature         particle_viscosity (from T and depth),
 //!   steady_steps, steady_last          the thermal work buffers
-//!   solver: rate_reference
+//!   solver: rate_reference, the matrix
+//!     its factor is of (refactorised on
+//!     restore), its CG back-off
 //! ```
 //!
 //! What the window may change on a running model (material parameters,
@@ -48,6 +50,8 @@ impl Model {
             steady_steps: self.steady_steps,
             steady_last: self.steady_last.clone(),
             rate_reference: self.solver.rate_reference(),
+            factored_matrix: self.solver.factor_state().0.to_vec(),
+            factor_backoff: self.solver.factor_state().1,
         }
     }
 
@@ -78,6 +82,9 @@ impl Model {
         self.steady_steps = s.steady_steps;
         self.steady_last = s.steady_last;
         self.solver.set_rate_reference(s.rate_reference);
+        self.solver
+            .restore_factor_state(&s.factored_matrix, s.factor_backoff)
+            .map_err(|e| Error::Parameter(format!("the checkpoint's solver state does not fit the scene: {e}")))?;
         // Derived: η(T, depth) of each particle, as the step before left it.
         self.set_particle_viscosity();
         Ok(())

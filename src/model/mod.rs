@@ -60,7 +60,7 @@ use crate::plasticity::Plasticity;
 use crate::probe::{Probe, Profile, ProfileValues, Tracer};
 use crate::rheology::{ElasticSettings, MaterialTable, SmoothingWeights, Terms};
 use crate::stokes::{
-    ElementCoefficients, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
+    ElementCoefficients, SolverWork, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
 };
 use crate::swarm::{Population, PopulationReport, Swarm};
 use crate::thermal::{Thermal, ThermalSpec};
@@ -181,6 +181,9 @@ pub struct StepReport {
     /// Step taken after the solve.
     pub dt: f64,
     pub stokes: StokesStats,
+    /// The step's factorisations and conjugate-gradient iterations, over
+    /// all its solves (speed estimate, nonlinear iterations, redos).
+    pub linear: SolverWork,
     pub population: PopulationReport,
     pub times: StageTimes,
     /// Probe values at `time`, in the order of [`Model::probes`].
@@ -366,6 +369,7 @@ impl Model {
     /// One full step (module docs: the phases in order).
     pub fn step(&mut self) -> Result<StepReport> {
         let start = Instant::now();
+        let work = self.solver.work();
         self.stage_times = StageTimes::default();
         let mut plan = self.plan_step()?; // 1. constitutive interval
         self.initial_guess(&plan);
@@ -395,6 +399,7 @@ impl Model {
             time,
             dt,
             stokes,
+            linear: self.solver.work().since(work),
             population,
             times,
             probes,

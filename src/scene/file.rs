@@ -553,6 +553,15 @@ pub struct SolverFile {
     pub nonlinear_method: Option<MethodName>,
     /// Previous iterates Anderson mixes (default 5); checked only where it is used.
     pub anderson_depth: Option<i64>,
+    /// Solve a changed velocity matrix by conjugate gradients preconditioned
+    /// with the last factor, refactorising only when they would take too
+    /// long (`stokes::FactorReuse`); false factorises every changed matrix.
+    #[serde(default = "default_true")]
+    pub reuse_factor: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_penalty() -> Positive<Penalty> {
@@ -577,6 +586,7 @@ impl Default for SolverFile {
             viscosity_floor: None,
             nonlinear_method: None,
             anderson_depth: None,
+            reuse_factor: true,
         }
     }
 }

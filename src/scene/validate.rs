@@ -24,7 +24,7 @@ use crate::mesh::Mesh;
 use crate::model::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
 use crate::nonlinear::NonlinearMethod;
 use crate::rheology::{ElasticSettings, HistoryScheme};
-use crate::stokes::StokesSettings;
+use crate::stokes::{FactorReuse, StokesSettings};
 use crate::swarm::{Population, Swarm};
 
 mod analytic;
@@ -769,5 +769,9 @@ fn stokes(s: &SolverFile) -> StokesSettings {
         penalty: s.penalty.get(),
         divergence_tolerance: s.divergence_tolerance.get(),
         max_iterations: s.max_pressure_iterations.get(),
+        reuse: FactorReuse {
+            enabled: s.reuse_factor,
+            ..FactorReuse::default()
+        },
     }
 }
