@@ -1,5 +1,6 @@
 //! Closed-form solutions used by scenes, tests and the benchmark.
 
+use crate::geometry::{Region, material_at};
 use crate::probe::Quantity;
 
 /// An analytic solution a probe can be compared with.
@@ -10,6 +11,8 @@ pub enum Analytic {
     StressBuildup(StressBuildup),
     Relaxation(Relaxation),
     Flexure(Flexure),
+    LayeredBuildup(LayeredBuildup),
+    Conduction(Conduction),
 }
 
 impl Analytic {
@@ -39,6 +42,16 @@ impl Analytic {
                     _ => None,
                 }
             }
+            Analytic::LayeredBuildup(l) => {
+                let tau = l.tau_xx(start, lagrangian, t)?;
+                match q {
+                    Quantity::TauXx => Some(tau),
+                    Quantity::SqrtJ2 => Some(tau.abs()),
+                    _ => None,
+                }
+            }
+            // At rest: a tracer stays at its start.
+            Analytic::Conduction(c) => (q == Quantity::Temperature).then(|| c.temperature(start.1, t)),
         }
     }
 
@@ -50,6 +63,8 @@ impl Analytic {
             Analytic::StressBuildup(_) => "stress_buildup",
             Analytic::Relaxation(_) => "relaxation",
             Analytic::Flexure(_) => "flexure",
+            Analytic::LayeredBuildup(_) => "layered_buildup",
+            Analytic::Conduction(_) => "conduction",
         }
     }
 
@@ -72,7 +87,18 @@ impl Analytic {
                 Quantity::TopographyMax,
                 Quantity::TopographyArgmax,
             ],
+            Analytic::LayeredBuildup(_) => &[Quantity::TauXx, Quantity::SqrtJ2],
+            Analytic::Conduction(_) => &[Quantity::Temperature],
         }
+    }
+
+    /// Whether the solution varies in space (its probes then need a point
+    /// or a tracer, not a region or the whole box).
+    pub fn varies_in_space(&self) -> bool {
+        matches!(
+            self,
+            Analytic::Compression(_) | Analytic::LayeredBuildup(_) | Analytic::Conduction(_)
+        )
     }
 }
 
@@ -363,6 +389,202 @@ impl Flexure {
     }
 }
 
+/// Stress build-up in horizontal layers of different Maxwell materials
+/// under one pure-shear flow `v = G (x − c)`, `G = [[e, 0], [0, −e]]`,
+/// prescribed on every side of a fixed box (material flows through it).
+///
+/// # Why every layer has the imposed strain rate (and which layering)
+///
+/// Try the homogeneous flow `v = (e (x − c_x), −e (z − c_z))` in every layer,
+/// with a stress uniform in each layer. Across an interface with normal `n`
+/// two things must hold:
+///
+/// 1. the velocity is continuous, so the stretching rate *along* the
+///    interface is the same on both sides;
+/// 2. the traction `σ·n` is continuous (equilibrium).
+///
+/// For horizontal interfaces (`n = ẑ`) the tangential rate is `D_xx = e`
+/// on both sides (condition 1 holds for the homogeneous flow, and
+/// incompressibility fixes `D_zz = −e` too). The traction is
+/// `(σ_xz, σ_zz) = (τ_xz, −τ_xx − p)` (2-D deviator, `τ_zz = −τ_xx`):
+/// `τ_xz = 0` in every layer because `x` and `z` are the principal axes of
+/// `G` and the flow has no spin, and `σ_zz` is made continuous by a pressure
+/// jump, `p_i = C − τ_xx,i`. The normal stress along the layers,
+/// `σ_xx = τ_xx,i − p_i = 2τ_xx,i − C`, may jump: it acts on no interface.
+/// Equilibrium inside each layer holds trivially (uniform stress). So the
+/// homogeneous flow with layer-wise stress is the solution, and each layer
+/// builds up its own stress at the common rate `D̂_xx = e` with no
+/// Jaumann rotation:
+///
+/// ```text
+///   τ_xx,i(t) = 2 η_i e (1 − e^{−μ_i t/η_i})          (Maxwell, eq. 6 with W = 0)
+/// ```
+///
+/// the [`StressBuildup`] closed form per layer. The same argument holds for
+/// vertical interfaces (the other principal axis). It fails in simple shear
+/// `v_x = γ̇ z` with horizontal layers: there condition 2 makes the shear
+/// *stress* `τ_xz` continuous, and layers of different viscosity shear at
+/// different rates (a series, Reuss, composite), so no layer sees the
+/// imposed rate; and with vertical layers condition 2 fails outright.
+///
+/// # Where the material came from
+///
+/// A fixed point `(x, z)` holds at time `t` the material that started at
+/// `x₀ = c_x + (x − c_x) e^{−et}`, `z₀ = c_z + (z − c_z) e^{et}` (integrate
+/// `v`); its layer is the scene's geometry there. Where `(x₀, z₀)` lies
+/// outside the box the material flowed in later with no stress history: no
+/// value (`None`). An interface on the centre line `z = c_z` stays put; any
+/// other moves with the material, through the fixed mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayeredBuildup {
+    /// `e`: `D̂_xx = e`, `D̂_zz = −e`.
+    pub strain_rate: f64,
+    /// The flow's fixed point `c`.
+    pub centre: [f64; 2],
+    pub box_x: [f64; 2],
+    pub box_z: [f64; 2],
+    /// The scene's geometry (horizontal layers).
+    pub regions: Vec<Region>,
+    /// `(η, μ)` of each material by index (`μ = ∞`: viscous).
+    pub materials: Vec<(f64, f64)>,
+}
+
+impl LayeredBuildup {
+    /// Where the material at `(x, z)` at time `t` started (a tracer's
+    /// `start` is that already); `None` where it flowed in after `t = 0`.
+    pub fn origin(&self, (x, z): (f64, f64), lagrangian: bool, t: f64) -> Option<(f64, f64)> {
+        let (x0, z0) = if lagrangian {
+            (x, z)
+        } else {
+            let f = (self.strain_rate * t).exp();
+            (
+                self.centre[0] + (x - self.centre[0]) / f,
+                self.centre[1] + (z - self.centre[1]) * f,
+            )
+        };
+        let tol = 1e-12 * (self.box_x[1] - self.box_x[0]).max(self.box_z[1] - self.box_z[0]);
+        let inside = |v: f64, [a, b]: [f64; 2]| v >= a - tol && v <= b + tol;
+        (inside(x0, self.box_x) && inside(z0, self.box_z)).then_some((x0, z0))
+    }
+
+    /// `τ_xx` of the material at `(x, z)` (a fixed point) or that started
+    /// there (a tracer) at time `t`: its layer's `2 η e (1 − e^{−μt/η})`.
+    pub fn tau_xx(&self, at: (f64, f64), lagrangian: bool, t: f64) -> Option<f64> {
+        let (x0, z0) = self.origin(at, lagrangian, t)?;
+        let m = material_at(&self.regions, x0, z0)?;
+        let &(viscosity, shear_modulus) = self.materials.get(m as usize)?;
+        if !shear_modulus.is_finite() {
+            return Some(2.0 * viscosity * self.strain_rate);
+        }
+        Some(
+            StressBuildup {
+                strain_rate: self.strain_rate,
+                viscosity,
+                shear_modulus,
+            }
+            .tau_xx(t),
+        )
+    }
+}
+
+/// One-dimensional conduction through the depth of the box at rest: the
+/// conductive geotherm, transient and steady.
+///
+/// With `d = z_top − z` the depth, `∂T/∂t = κ ∂²T/∂d² + H` (the energy
+/// equation of [`crate::thermal`] with `u = 0` and `T` uniform in x), a
+/// fixed surface temperature `T(0) = T_s`, a base `d = L` either fixed,
+/// `T(L) = T_b`, or insulating, `∂T/∂d = 0`, and an initial temperature
+/// `T(d, 0) = a₀ + a₁ d + a₂ d²` (uniform: a₀).
+///
+/// Steady geotherm (`κ T'' = −H`):
+///
+/// ```text
+///   fixed base:       T_∞(d) = T_s + (T_b − T_s) d/L + (H/2κ) d (L − d)
+///   insulating base:  T_∞(d) = T_s + (H/2κ) d (2L − d)
+/// ```
+///
+/// Transient: `θ = T − T_∞` solves the heat equation with `θ(0) = 0` and
+/// `θ(L) = 0` (fixed) or `θ_d(L) = 0` (insulating), whose eigenfunctions are
+/// `sin(k_n d)` with `k_n = nπ/L` or `(n − ½)π/L`, `n = 1, 2, …`:
+///
+/// ```text
+///   T(d, t) = T_∞(d) + Σ_n b_n sin(k_n d) e^{−κ k_n² t},
+///   b_n = (2/L) ∫₀ᴸ (T(d, 0) − T_∞(d)) sin(k_n d) dd
+/// ```
+///
+/// in closed form for the quadratic `T(d, 0) − T_∞ = c₀ + c₁ d + c₂ d²`
+/// (`∫ sin = (1 − cos kL)/k`, `∫ d sin = sin kL/k² − L cos kL/k`,
+/// `∫ d² sin = −L² cos kL/k + 2L sin kL/k² + 2(cos kL − 1)/k³`). The series is
+/// summed until `κ k_n² t > 40` (`e^{−40} ≈ 4e-18`).
+///
+/// Limits. From a uniform start `T_0` under a cold top, while the cooled
+/// layer is thin against the box (`erfc(L/2√(κt))` negligible), this is
+/// half-space cooling (Turcotte & Schubert eq. 4.113):
+/// `T = T_s + (T_0 − T_s) erf(d / 2√(κt))`; late, it is the steady geotherm.
+/// Unit tests check both limits and the equation itself.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Conduction {
+    /// `κ > 0`.
+    pub diffusivity: f64,
+    /// `H`, temperature per time.
+    pub heating: f64,
+    /// `z` of the top (where `d = 0`).
+    pub top: f64,
+    /// `L`, the depth of the box.
+    pub depth: f64,
+    /// `T_s`.
+    pub surface: f64,
+    /// `T_b` (fixed base) or `None` (insulating base).
+    pub bottom: Option<f64>,
+    /// `[a₀, a₁, a₂]`: `T(d, 0) = a₀ + a₁ d + a₂ d²`.
+    pub initial: [f64; 3],
+}
+
+impl Conduction {
+    /// The steady geotherm as `[s₀, s₁, s₂]`, `T_∞ = s₀ + s₁ d + s₂ d²`.
+    fn steady_coefficients(&self) -> [f64; 3] {
+        let (l, q) = (self.depth, self.heating / (2.0 * self.diffusivity));
+        match self.bottom {
+            Some(tb) => [self.surface, (tb - self.surface) / l + q * l, -q],
+            None => [self.surface, 2.0 * q * l, -q],
+        }
+    }
+
+    /// The steady geotherm `T_∞` at depth `d`.
+    pub fn steady(&self, d: f64) -> f64 {
+        let [s0, s1, s2] = self.steady_coefficients();
+        s0 + d * (s1 + d * s2)
+    }
+
+    /// The temperature at height `z` at time `t`.
+    pub fn temperature(&self, z: f64, t: f64) -> f64 {
+        let (l, kappa) = (self.depth, self.diffusivity);
+        let d = (self.top - z).clamp(0.0, l);
+        let [a0, a1, a2] = self.initial;
+        if t <= 0.0 {
+            return if d == 0.0 { self.surface } else { a0 + d * (a1 + d * a2) };
+        }
+        let s = self.steady_coefficients();
+        let [c0, c1, c2] = [a0 - s[0], a1 - s[1], a2 - s[2]];
+        let shift = if self.bottom.is_some() { 0.0 } else { 0.5 };
+        let mut sum = 0.0;
+        for n in 1..=1_000_000u32 {
+            let k = (n as f64 - shift) * std::f64::consts::PI / l;
+            let decay = kappa * k * k * t;
+            if decay > 40.0 {
+                break;
+            }
+            let (sk, ck) = (k * l).sin_cos();
+            let i0 = (1.0 - ck) / k;
+            let i1 = sk / (k * k) - l * ck / k;
+            let i2 = -l * l * ck / k + 2.0 * l * sk / (k * k) + 2.0 * (ck - 1.0) / (k * k * k);
+            let b = 2.0 / l * (c0 * i0 + c1 * i1 + c2 * i2);
+            sum += b * (k * d).sin() * (-decay).exp();
+        }
+        self.steady(d) + sum
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -449,5 +671,135 @@ mod tests {
         };
         assert!((m.tau_xz(1.0) - 3.1596).abs() < 1e-4, "{}", m.tau_xz(1.0));
         assert_eq!(m.tau_xz(0.0), 0.0);
+    }
+
+    /// `erf` by its Taylor series (to ~1e-10 for x ≤ 3.5; tests only).
+    fn erf(x: f64) -> f64 {
+        let (mut term, mut sum) = (x, x);
+        for n in 1..200 {
+            term *= -x * x / n as f64;
+            sum += term / (2 * n + 1) as f64;
+        }
+        2.0 / std::f64::consts::PI.sqrt() * sum
+    }
+
+    fn cooling(bottom: Option<f64>, heating: f64) -> Conduction {
+        Conduction {
+            diffusivity: 1.0,
+            heating,
+            top: 1.0,
+            depth: 1.0,
+            surface: 0.0,
+            bottom,
+            initial: [1.0, 0.0, 0.0],
+        }
+    }
+
+    /// Early on, the series is half-space cooling `erf(d/2√(κt))` (the base
+    /// is 7 thermal lengths away at t = 0.005).
+    #[test]
+    fn conduction_is_half_space_cooling_early() {
+        assert!((erf(1.0) - 0.842_700_792_949_714_9).abs() < 1e-14);
+        for bottom in [Some(1.0), None] {
+            let c = cooling(bottom, 0.0);
+            for t in [1e-4f64, 5e-3] {
+                for k in 0..=20 {
+                    let d = 0.02 * k as f64;
+                    // Past x = 3.5 the series loses its digits; erfc(3.5) = 7.4e-7.
+                    let x = d / (2.0 * t.sqrt());
+                    let (hs, tol) = if x <= 3.5 { (erf(x), 1e-8) } else { (1.0, 1e-6) };
+                    let v = c.temperature(1.0 - d, t);
+                    assert!((v - hs).abs() < tol, "t {t} d {d}: {v} against {hs}");
+                }
+            }
+        }
+    }
+
+    /// Late, the steady geotherms: linear, and with internal heating.
+    #[test]
+    fn conduction_reaches_the_steady_geotherm() {
+        for (bottom, h, t) in [(Some(1.0), 0.0, 5.0), (Some(1.0), 3.0, 5.0), (None, 3.0, 20.0)] {
+            let c = cooling(bottom, h);
+            for k in 0..=10 {
+                let d = 0.1 * k as f64;
+                let steady = match bottom {
+                    Some(tb) => tb * d + h / 2.0 * d * (1.0 - d),
+                    None => h / 2.0 * d * (2.0 - d),
+                };
+                let v = c.temperature(1.0 - d, t);
+                assert!((v - steady).abs() < 1e-9, "{bottom:?} H {h}: {v} against {steady}");
+            }
+        }
+    }
+
+    /// The series solves `T_t = κ T_dd + H` with its boundary conditions
+    /// (finite differences at an intermediate time), from a quadratic start.
+    #[test]
+    fn conduction_solves_the_heat_equation() {
+        for bottom in [Some(0.5), None] {
+            let c = Conduction {
+                diffusivity: 0.7,
+                heating: 2.0,
+                top: 0.5,
+                depth: 2.0,
+                surface: 0.2,
+                bottom,
+                initial: [1.0, -0.3, 0.4],
+            };
+            let t = 0.05;
+            let (ht, hz) = (1e-5, 1e-3);
+            for z in [-1.2, -0.5, 0.1] {
+                let tt = (c.temperature(z, t + ht) - c.temperature(z, t - ht)) / (2.0 * ht);
+                let tzz = (c.temperature(z + hz, t) - 2.0 * c.temperature(z, t) + c.temperature(z - hz, t)) / (hz * hz);
+                let residual = tt - (0.7 * tzz + 2.0);
+                assert!(residual.abs() < 1e-4, "{bottom:?} z {z}: residual {residual}");
+            }
+            assert!((c.temperature(0.5, t) - 0.2).abs() < 1e-12);
+            match bottom {
+                Some(tb) => assert!((c.temperature(-1.5, t) - tb).abs() < 1e-12),
+                None => {
+                    let slope = (c.temperature(-1.5 + hz, t) - c.temperature(-1.5, t)) / hz;
+                    assert!(slope.abs() < 1e-2, "flux at the base {slope}");
+                }
+            }
+            // Before the first step: the initial quadratic below the top.
+            assert!((c.temperature(-0.5, 0.0) - (1.0 - 0.3 + 0.4)).abs() < 1e-15);
+        }
+    }
+
+    /// Two layers sheared together: each builds up its own stress, and the
+    /// material a fixed point holds is traced back along the flow.
+    #[test]
+    fn layered_buildup_reads_each_layer() {
+        use crate::geometry::Shape;
+        let l = LayeredBuildup {
+            strain_rate: -0.01,
+            centre: [0.0, 0.0],
+            box_x: [-0.5, 0.5],
+            box_z: [-0.5, 0.5],
+            regions: vec![
+                Region {
+                    shape: Shape::Everywhere,
+                    material: 0,
+                    initial_stress: None,
+                },
+                Region {
+                    shape: Shape::Layer { z: [0.2, 0.5] },
+                    material: 1,
+                    initial_stress: None,
+                },
+            ],
+            materials: vec![(1.0, 1.0), (4.0, 2.0)],
+        };
+        let t: f64 = 2.0;
+        let lower = 2.0 * 1.0 * -0.01 * -(-t).exp_m1();
+        let upper = 2.0 * 4.0 * -0.01 * -(-t * 0.5).exp_m1();
+        assert_eq!(l.tau_xx((0.0, -0.3), false, t), Some(lower));
+        assert_eq!(l.tau_xx((0.0, 0.3), false, t), Some(upper));
+        // Extension in z: the face at 0.2 has moved up to 0.2 e^{0.02}.
+        assert_eq!(l.tau_xx((0.0, 0.2035), false, t), Some(lower));
+        assert_eq!(l.tau_xx((0.0, 0.2035), true, t), Some(upper));
+        // Shortening in x: near the side the material flowed in after t = 0.
+        assert_eq!(l.tau_xx((0.495, 0.0), false, t), None);
     }
 }

@@ -622,6 +622,12 @@ pub enum AnalyticFile {
     StressBuildup { material: String },
     /// Relaxation of the initial stress of `material`.
     Relaxation { material: String },
+    /// Build-up under pure shear in horizontal layers, each its own Maxwell
+    /// material (the layers come from the geometry).
+    LayeredBuildup {},
+    /// One-dimensional conduction through the depth (the conductive
+    /// geotherm; everything comes from `[temperature]`).
+    Conduction {},
     /// Thin elastic plate `material` of `thickness` on the fluid `mantle`
     /// under a line `load` (per unit length, the whole load: twice what the
     /// box holds when the load sits on its mirror side) at `x_load`.

@@ -88,6 +88,7 @@ impl Validator<'_> {
                     regions: &regions,
                     index: &index,
                     gravity,
+                    thermal: thermal.as_ref(),
                 },
             )?),
         };

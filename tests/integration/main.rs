@@ -15,6 +15,7 @@ mod gui;
 mod lid_map;
 mod nonlinear;
 mod plasticity;
+mod profiles;
 mod rayleigh_taylor;
 #[cfg(feature = "rerun")]
 mod record;

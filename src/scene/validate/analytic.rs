@@ -1,12 +1,15 @@
 //! The analytic solution a scene is compared with: each solution's
 //! material and the boundary conditions it is the solution for.
 
-use crate::analytic::{Analytic, Compression, Flexure, MaxwellShear, Relaxation, StressBuildup};
+use crate::analytic::{
+    Analytic, Compression, Conduction, Flexure, LayeredBuildup, MaxwellShear, Relaxation, StressBuildup,
+};
 use crate::boundary::{Boundary, SideCondition};
 use crate::error::Result;
-use crate::geometry::Region;
+use crate::geometry::{Region, Shape};
 use crate::material::Material;
 use crate::mesh::Mesh;
+use crate::thermal::{Buoyancy, ThermalSide, ThermalSpec};
 
 use super::{AnalyticFile, Index, Validator};
 
@@ -19,6 +22,8 @@ pub(super) struct Sections<'a> {
     pub regions: &'a [Region],
     pub index: &'a Index,
     pub gravity: [f64; 2],
+    /// The `[temperature]` table, where the scene has one.
+    pub thermal: Option<&'a ThermalSpec>,
 }
 
 impl Validator<'_> {
@@ -37,6 +42,8 @@ impl Validator<'_> {
             AnalyticFile::MaxwellShear { material } => self.maxwell_shear(material, s),
             AnalyticFile::StressBuildup { material } => self.stress_buildup(material, s),
             AnalyticFile::Relaxation { material } => self.relaxation(material, s),
+            AnalyticFile::LayeredBuildup {} => self.layered_buildup(s),
+            AnalyticFile::Conduction {} => self.conduction(s),
         }
     }
 
@@ -166,24 +173,223 @@ impl Validator<'_> {
 
     /// Stress build-up: the same pure-shear flow `[[e, 0], [0, -e]]` on every side.
     fn stress_buildup(&self, material: &str, s: Sections) -> Result<Analytic> {
-        let boundary = s.boundary;
-
         let (_, m) = self.elastic_material(material, s)?;
+        let (strain_rate, _) = self.pure_shear("stress_buildup", s.boundary)?;
+        Ok(Analytic::StressBuildup(StressBuildup {
+            strain_rate,
+            viscosity: m.viscosity,
+            shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
+        }))
+    }
+
+    /// The pure-shear flow `[[e, 0], [0, -e]]` (the same, centre included,
+    /// on every side) that the build-up solutions need: `(e, centre)`.
+    fn pure_shear(&self, kind: &str, boundary: &Boundary) -> Result<(f64, [f64; 2])> {
         let sides = [boundary.left, boundary.right, boundary.bottom, boundary.top];
-        let SideCondition::Flow { gradient: g, .. } = sides[0] else {
-            return Err(self.err("analytic", "the stress_buildup solution needs a pure-shear flow on every side: { type = \"flow\", gradient = [[e, 0], [0, -e]] }"));
+        let SideCondition::Flow { gradient: g, centre } = sides[0] else {
+            return Err(self.err(
+                "analytic",
+                format!("the {kind} solution needs a pure-shear flow on every side: {{ type = \"flow\", gradient = [[e, 0], [0, -e]] }}"),
+            ));
         };
         if sides.iter().any(|s| *s != sides[0]) || g[0][1] != 0.0 || g[1][0] != 0.0 || g[0][0] != -g[1][1] {
             return Err(self.err(
                 "analytic",
-                "the stress_buildup solution needs the same pure-shear flow gradient [[e, 0], [0, -e]] on every side",
+                format!("the {kind} solution needs the same pure-shear flow gradient [[e, 0], [0, -e]] on every side"),
             ));
         }
-        Ok(Analytic::StressBuildup(StressBuildup {
-            strain_rate: g[0][0],
-            viscosity: m.viscosity,
-            shear_modulus: m.shear_modulus.unwrap_or(f64::INFINITY),
+        Ok((g[0][0], centre))
+    }
+
+    /// Layered build-up ([`LayeredBuildup`]): pure shear on every side, a
+    /// geometry of horizontal layers only (their faces parallel to a
+    /// principal axis, which is what gives every layer the imposed rate),
+    /// and no initial stress (the closed form starts from rest). Warns of a
+    /// face off the flow's centre line: it moves through the fixed mesh, and
+    /// the elements it crosses mix both layers' stresses.
+    fn layered_buildup(&mut self, s: Sections) -> Result<Analytic> {
+        let Sections {
+            boundary,
+            mesh,
+            materials,
+            regions,
+            ..
+        } = s;
+        let (strain_rate, centre) = self.pure_shear("layered_buildup", boundary)?;
+        let (box_x, box_z) = (mesh.x_range(), mesh.z_range());
+        let mut moving = Vec::new();
+        for (k, r) in regions.iter().enumerate() {
+            match r.shape {
+                Shape::Everywhere => {}
+                Shape::Layer { z } => {
+                    for face in z {
+                        if face > box_z[0] && face < box_z[1] && face != centre[1] && strain_rate != 0.0 {
+                            moving.push(face);
+                        }
+                    }
+                }
+                _ => {
+                    return Err(self.err(
+                        &format!("geometry.{k}.shape"),
+                        "the layered_buildup solution needs horizontal layers (shape = \"everywhere\" or \"layer\"): only faces along a principal axis of the flow give every layer the imposed strain rate",
+                    ));
+                }
+            }
+            if r.initial_stress.is_some() {
+                return Err(self.err(
+                    &format!("geometry.{k}.stress"),
+                    "the layered_buildup solution builds up from rest: remove the initial stress",
+                ));
+            }
+        }
+        if !moving.is_empty() {
+            let faces: Vec<String> = moving.iter().map(|z| format!("z = {z}")).collect();
+            self.warnings.push(format!(
+                "layered_buildup: the layer faces at {} are off the flow's centre line z = {} and move with the material through the fixed mesh; the elements they cross average both layers' stresses, so probes and profiles there are off by up to the stress contrast",
+                faces.join(", "),
+                centre[1]
+            ));
+        }
+        Ok(Analytic::LayeredBuildup(LayeredBuildup {
+            strain_rate,
+            centre,
+            box_x,
+            box_z,
+            regions: regions.to_vec(),
+            materials: materials
+                .iter()
+                .map(|m| (m.viscosity, m.shear_modulus.unwrap_or(f64::INFINITY)))
+                .collect(),
         }))
+    }
+
+    /// Conduction ([`Conduction`]): a temperature field with a positive
+    /// diffusivity, a fixed top, a fixed or insulating base, insulating (or
+    /// periodic) sides, an initial temperature uniform in x and at most
+    /// quadratic in depth, and a fluid at rest (no driven side, no thermal
+    /// buoyancy).
+    fn conduction(&self, s: Sections) -> Result<Analytic> {
+        let Sections {
+            boundary,
+            mesh,
+            gravity,
+            thermal,
+            ..
+        } = s;
+        let Some(t) = thermal else {
+            return Err(self.err(
+                "analytic",
+                "the conduction solution is for the temperature: add a [temperature] table",
+            ));
+        };
+        if !(t.diffusivity > 0.0) {
+            return Err(self.err(
+                "temperature.diffusivity",
+                "the conduction solution needs a positive diffusivity",
+            ));
+        }
+        let [left, right, bottom, top] = t.sides;
+        let ThermalSide::Fixed(surface) = top else {
+            return Err(self.err(
+                "temperature.top",
+                "the conduction solution needs a fixed surface temperature: temperature.top = T_s",
+            ));
+        };
+        let bottom = match bottom {
+            ThermalSide::Fixed(v) => Some(v),
+            _ => None,
+        };
+        for (name, side) in [("left", left), ("right", right)] {
+            if let ThermalSide::Fixed(_) = side {
+                return Err(self.err(
+                    &format!("temperature.{name}"),
+                    "the conduction solution is one-dimensional in depth: the sides must be insulating (or periodic)",
+                ));
+            }
+        }
+        for (name, side) in [
+            ("left", boundary.left),
+            ("right", boundary.right),
+            ("bottom", boundary.bottom),
+            ("top", boundary.top),
+        ] {
+            if !matches!(
+                side,
+                SideCondition::FreeSlip | SideCondition::NoSlip | SideCondition::Periodic
+            ) {
+                return Err(self.err(
+                    &format!("boundary.{name}"),
+                    "the conduction solution is for a fluid at rest: every side must be free_slip, no_slip or periodic",
+                ));
+            }
+        }
+        match t.buoyancy {
+            Buoyancy::Rayleigh { .. } => {
+                return Err(self.err(
+                    "temperature.rayleigh",
+                    "the conduction solution is for a fluid at rest, and a cold top over a hot interior convects at a high enough Rayleigh number: use expansivity = 0.0 (no thermal buoyancy)",
+                ));
+            }
+            Buoyancy::Expansivity { alpha, .. } if alpha != 0.0 && gravity != [0.0, 0.0] => {
+                return Err(self.err(
+                    "temperature.expansivity",
+                    "the conduction solution is for a fluid at rest: use expansivity = 0.0 (no thermal buoyancy)",
+                ));
+            }
+            Buoyancy::Expansivity { .. } => {}
+        }
+        let initial = self.depth_quadratic(t, mesh)?;
+        Ok(Analytic::Conduction(Conduction {
+            diffusivity: t.diffusivity,
+            heating: t.heating,
+            top: mesh.z_range()[1],
+            depth: mesh.height(),
+            surface,
+            bottom,
+            initial,
+        }))
+    }
+
+    /// The initial temperature as `a₀ + a₁ d + a₂ d²` in the depth `d`
+    /// below the top: the quadratic through the left column's top, middle
+    /// and bottom nodes, which every node must match (to 1e-9 of the
+    /// field's scale).
+    fn depth_quadratic(&self, t: &ThermalSpec, mesh: &Mesh) -> Result<[f64; 3]> {
+        let (nx, nz) = (mesh.nx, mesh.nz);
+        let top = mesh.z_range()[1];
+        let node = |i: usize, j: usize| t.initial[j * (nx + 1) + i];
+        let depth = |j: usize| top - mesh.zs[j];
+        // Lagrange through (d_a, d_b, d_c): the top, middle and bottom nodes.
+        let (ja, jb, jc) = (nz, nz / 2, 0);
+        let [da, db, dc] = [depth(ja), depth(jb), depth(jc)];
+        let [ta, tb, tc] = [node(0, ja), node(0, jb), node(0, jc)];
+        let coefficients = if jb == ja || jb == jc {
+            let a1 = (tc - ta) / (dc - da);
+            [ta - a1 * da, a1, 0.0]
+        } else {
+            // Divided differences.
+            let f1 = (tb - ta) / (db - da);
+            let f2 = ((tc - tb) / (dc - db) - f1) / (dc - da);
+            [ta - f1 * da + f2 * da * db, f1 - f2 * (da + db), f2]
+        };
+        let scale = t.initial.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for j in 0..=nz {
+            for i in 0..=nx {
+                let d = depth(j);
+                let fit = coefficients[0] + d * (coefficients[1] + d * coefficients[2]);
+                let v = node(i, j);
+                if (v - fit).abs() > 1e-9 * scale {
+                    return Err(self.err(
+                        "temperature.initial",
+                        format!(
+                            "the conduction solution starts from a temperature uniform in x and at most quadratic in depth (\"1\" for half-space cooling); this one is {v} at (x, z) = ({}, {}) where that form gives {fit}",
+                            mesh.xs[i], mesh.zs[j]
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(coefficients)
     }
 
     /// Relaxation: a Maxwell material that fills the box with an initial stress.

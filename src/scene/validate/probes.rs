@@ -326,13 +326,18 @@ impl Validator<'_> {
             Site::Point { x, z } | Site::Tracer { x, z, .. } => Some((x, z)),
             _ => None,
         };
-        if let (Analytic::Compression(_), Some(AnalyticFile::Compression { material })) = (a, cx.analytic_file) {
-            let Some((x, z)) = point else {
-                return Err(self.err(
-                    base,
-                    "the compression solution varies in space: its probes need a point or tracer",
-                ));
-            };
+        if a.varies_in_space() && point.is_none() {
+            return Err(self.err(
+                base,
+                format!(
+                    "the {} solution varies in space: its probes need a point or tracer",
+                    a.name()
+                ),
+            ));
+        }
+        if let (Analytic::Compression(_), Some(AnalyticFile::Compression { material }), Some((x, z))) =
+            (a, cx.analytic_file, point)
+        {
             let here = material_at(cx.regions, x, z).map(|m| cx.materials[m as usize].name.as_str());
             // The analytic field holds in the sample and, when the far side is
             // open, in the background too; pressure and stress only in the sample.
