@@ -213,3 +213,25 @@ fn internally_heated_geotherm_is_reached() {
     );
     assert!(max < 1e-9, "{max:e}");
 }
+
+/// Misuse of the conduction solution on the command line is bad input:
+/// exit status 2, the message naming file, line and field.
+#[test]
+fn conduction_misuse_exits_2_naming_file_line_and_field() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_vepic"))
+        .arg("run")
+        .arg(crate::common::scene_path("half-space-cooling.toml"))
+        .args(["--steps", "1", "-q", "--set", "temperature.left=0.5"])
+        .output()
+        .expect("vepic");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let text = std::fs::read_to_string(crate::common::scene_path("half-space-cooling.toml")).expect("scene");
+    // A key added by --set is placed after its table's last line.
+    let line = text.lines().position(|l| l.starts_with("bottom = 1.0")).expect("line") + 2;
+    assert!(err.contains(&format!("half-space-cooling.toml:{line}")), "{err}");
+    assert!(
+        err.contains("temperature.left") && err.contains("one-dimensional"),
+        "{err}"
+    );
+}

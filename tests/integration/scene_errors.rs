@@ -551,3 +551,122 @@ fn bad_profiles_are_refused_at_their_field() {
         assert!(msg.contains(needle), "{extra}: {msg}");
     }
 }
+
+/// A misuse case: (scene, replace, with, field, line needle (None: no
+/// line), message needle).
+type Misuse<'a> = (&'a str, &'a str, &'a str, &'a str, Option<&'a str>, &'a str);
+
+/// The two analytic profiles' solutions (issue 13), misused: each refusal
+/// names the line and field that breaks the solution's assumptions.
+#[test]
+fn layered_buildup_and_conduction_are_refused_where_they_do_not_fit() {
+    let cooling = include_str!("../../scenes/half-space-cooling.toml");
+    let layered = include_str!("../../scenes/layered-buildup.toml");
+    // With gravity, so that a Rayleigh number is otherwise valid.
+    let heavy = cooling.replace("[temperature]", "[physics]\ngravity = [0.0, -1.0]\n\n[temperature]");
+    let cases: [Misuse; 11] = [
+        (
+            &heavy,
+            "expansivity = 0.0",
+            "rayleigh = 1e3",
+            "temperature.rayleigh",
+            Some("rayleigh ="),
+            "at rest",
+        ),
+        (
+            cooling,
+            "top = 0.0\n",
+            "",
+            "temperature.top",
+            None,
+            "fixed surface temperature",
+        ),
+        (
+            cooling,
+            "bottom = 1.0\n",
+            "bottom = 1.0\nleft = 0.5\n",
+            "temperature.left",
+            Some("left = 0.5"),
+            "one-dimensional",
+        ),
+        (
+            cooling,
+            "initial = \"1\"",
+            "initial = \"1 - 0.1*x\"",
+            "temperature.initial",
+            Some("initial ="),
+            "uniform in x",
+        ),
+        (
+            cooling,
+            "diffusivity = 1.0",
+            "diffusivity = 0.0",
+            "temperature.diffusivity",
+            Some("diffusivity ="),
+            "positive diffusivity",
+        ),
+        (
+            cooling,
+            "top = \"free_slip\"",
+            "top = { type = \"velocity\", vx = 0.1, vz = 0.0 }",
+            "boundary.top",
+            Some("type = \"velocity\""),
+            "at rest",
+        ),
+        (
+            layered,
+            "shape = \"layer\"\nmaterial = \"upper\"\nz = [0.0, 0.5]",
+            "shape = \"circle\"\nmaterial = \"upper\"\ncentre = [0.0, 0.0]\nradius = 0.2",
+            "geometry.1.shape",
+            Some("shape = \"circle\""),
+            "horizontal layers",
+        ),
+        (
+            layered,
+            "z = [0.0, 0.5]",
+            "z = [0.0, 0.5]\nstress = [0.01, 0.0]",
+            "geometry.1.stress",
+            Some("stress = [0.01"),
+            "from rest",
+        ),
+        (
+            layered,
+            "top = { type = \"flow\", gradient = [[-0.01, 0.0], [0.0, 0.01]] }",
+            "top = { type = \"flow\", gradient = [[-0.02, 0.0], [0.0, 0.02]] }",
+            "analytic",
+            Some("[analytic]"),
+            "same pure-shear flow",
+        ),
+        (
+            layered,
+            "point = [0.0625, -0.25]",
+            "region = { x = [-0.2, 0.2], z = [-0.4, -0.1] }",
+            "probes.0",
+            Some("[[probes]]"),
+            "point or tracer",
+        ),
+        (
+            layered,
+            "name = \"tau_xx\"\nquantity = \"tau_xx\"",
+            "name = \"tau_xx\"\nquantity = \"tau_xz\"",
+            "profiles.0.quantity",
+            Some("quantity = \"tau_xz\""),
+            "does not give",
+        ),
+    ];
+    for (scene, from, to, field, line, needle) in cases {
+        assert!(scene.contains(from), "{from}");
+        let text = scene.replacen(from, to, 1);
+        let (l, f, msg) = error_of(&text, &[]);
+        assert_eq!(f.as_deref(), Some(field), "{to}: {msg}");
+        if let Some(line) = line {
+            assert_eq!(l, Some(line_of(&text, line)), "{to}: {msg}");
+        }
+        assert!(msg.contains(needle), "{to}: {msg}");
+    }
+    // Conduction without a temperature field.
+    let text = format!("{GOOD}[analytic]\nkind = \"conduction\"\n");
+    let (_, field, msg) = error_of(&text, &[]);
+    assert_eq!(field.as_deref(), Some("analytic"), "{msg}");
+    assert!(msg.contains("[temperature]"), "{msg}");
+}

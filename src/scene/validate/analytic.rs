@@ -282,7 +282,8 @@ impl Validator<'_> {
                 "the conduction solution is for the temperature: add a [temperature] table",
             ));
         };
-        if !(t.diffusivity > 0.0) {
+        if t.diffusivity <= 0.0 {
+            // NonNegative: never NaN
             return Err(self.err(
                 "temperature.diffusivity",
                 "the conduction solution needs a positive diffusivity",
