@@ -56,10 +56,20 @@ pub struct History {
     pub plastic_strain: Vec<f64>,
     /// Plastic fraction `1 − η_vep/η_ve` of the last step (0: not yielding).
     pub plastic_fraction: Vec<f64>,
+    /// Reference height `z₀` of each particle: its height when the column
+    /// was enabled ([`Swarm::enable_reference_height`]), so that `z − z₀`
+    /// is its vertical displacement since then. Not a model variable: only
+    /// the window asks for it (to exaggerate the particles' displacement),
+    /// a headless run never carries it, and checkpoints do not store it. A
+    /// particle added by population control takes its nearest neighbour's
+    /// displacement: `z₀ = z₀,nb + (z − z_nb)`.
+    pub reference_z: Vec<f64>,
 }
 
 impl History {
-    fn columns_mut(&mut self) -> [&mut Vec<f64>; 6] {
+    /// Every per-particle column, present or not (the sort and population
+    /// control permute them all alike).
+    fn columns_mut(&mut self) -> [&mut Vec<f64>; 7] {
         [
             &mut self.tau_xx,
             &mut self.tau_xz,
@@ -67,6 +77,7 @@ impl History {
             &mut self.pressure,
             &mut self.plastic_strain,
             &mut self.plastic_fraction,
+            &mut self.reference_z,
         ]
     }
     /// Whether the particles carry plastic strain.
@@ -80,6 +91,10 @@ impl History {
     /// Whether the particles carry a pressure history.
     pub fn has_pressure(&self) -> bool {
         !self.pressure.is_empty()
+    }
+    /// Whether the particles carry a reference height ([`History::reference_z`]).
+    pub fn has_reference_height(&self) -> bool {
+        !self.reference_z.is_empty()
     }
 }
 
@@ -209,6 +224,14 @@ impl Swarm {
         }
     }
 
+    /// Starts the [`History::reference_z`] column at the particles' present
+    /// heights (a no-op when it is there already).
+    pub fn enable_reference_height(&mut self) {
+        if self.history.reference_z.len() != self.len() {
+            self.history.reference_z = self.z.clone();
+        }
+    }
+
     /// Recomputes element and local coordinates of every particle, removes
     /// those outside the box (open boundaries; periodic x is wrapped), and
     /// re-sorts the swarm by element. Returns how many left the box.
@@ -331,7 +354,10 @@ impl Swarm {
         }
         self.x = gather(&self.x, &source);
         self.z = gather(&self.z, &source);
+        // Each added particle's height above its source (for the reference height).
+        let mut rise = Vec::with_capacity(added.len());
         for &(pos, x, z, _) in &added {
+            rise.push(z - self.z[pos]);
             self.x[pos] = x;
             self.z[pos] = z;
         }
@@ -340,6 +366,12 @@ impl Swarm {
         for c in self.history.columns_mut() {
             if !c.is_empty() {
                 *c = gather(c, &source);
+            }
+        }
+        // The source's displacement, not its reference height: z₀ = z₀,src + (z − z_src).
+        if self.history.has_reference_height() {
+            for (&(pos, ..), dz) in added.iter().zip(rise) {
+                self.history.reference_z[pos] += dz;
             }
         }
         // Re-locate (sorting is a no-op when every new particle sits in its element).
@@ -678,5 +710,46 @@ mod tests {
             "{:?}",
             s.counts().collect::<Vec<_>>()
         );
+    }
+
+    /// The reference height travels with its particle through the sort, and
+    /// a particle added by population control takes its neighbour's
+    /// displacement (not its reference height).
+    #[test]
+    fn reference_height_survives_sorting_and_population_control() {
+        let mesh = Mesh::uniform(4, 4, [0.0, 1.0], [0.0, 1.0], false);
+        let mut s = Swarm::regular(&mesh, 16, 0.0, 1);
+        assert!(!s.history.has_reference_height());
+        s.enable_reference_height();
+        assert_eq!(s.history.reference_z, s.z);
+        // Every particle rises by more than an element: the top row leaves
+        // the box, the bottom row empties (refilled); the left two columns
+        // are squashed into the first, which empties the second (refilled)
+        // and crowds the first (thinned).
+        let dz = 0.3;
+        for p in 0..s.len() {
+            s.z[p] += dz;
+            if s.x[p] < 0.5 {
+                s.x[p] = 0.01 + 0.2 * s.x[p];
+            }
+        }
+        // The sort moves particles between elements.
+        let n = s.len();
+        let left = s.relocate(&mesh);
+        assert!(left > 0 && s.len() == n - left && s.history.reference_z.len() == s.len());
+        let displaced = |s: &Swarm| (0..s.len()).all(|p| (s.z[p] - s.history.reference_z[p] - dz).abs() < 1e-12);
+        assert!(displaced(&s), "the sort lost the reference heights");
+        let pop = Population {
+            target: 16,
+            min: 8,
+            max: 24,
+        };
+        let rep = s.control_population(&mesh, pop);
+        assert!(rep.added > 0 && rep.removed > 0, "{rep:?}");
+        assert_eq!(s.history.reference_z.len(), s.len());
+        assert!(displaced(&s), "population control lost the displacement");
+        // Enabling again keeps the column.
+        s.enable_reference_height();
+        assert!(displaced(&s));
     }
 }
