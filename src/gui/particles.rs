@@ -1,10 +1,27 @@
 //! Particles drawn by one instanced draw call inside egui (an egui-wgpu
 //! paint callback).
 //!
-//! Each particle is one [`Instance`] (position and RGBA, 12 bytes); the
-//! vertex shader expands it into a quad of six vertices. The instance buffer
-//! is rewritten in one `write_buffer` only when the worker has published a
-//! new frame, so a still picture (paused, panning) costs no upload.
+//! Each particle is one [`Instance`] (position, its vertical displacement,
+//! the half-sizes of its quad and RGBA, 24 bytes); the vertex shader expands
+//! it into a quad of six vertices. The instance buffer is rewritten in one
+//! `write_buffer` only when the worker has published a new frame, so a still
+//! picture (paused, panning, a new exaggeration or particle size) costs no
+//! upload.
+//!
+//! # Quad sizes
+//!
+//! A quad is as large as the particle's share of the lattice its element
+//! holds ([`lattice_spacing`]): `hx/kx × hz/kz` for `n = kx · kz` particles
+//! in an `hx × hz` element, so a regular layout on elements of any aspect
+//! ratio tiles the box without gaps (one square side for the whole box left
+//! stripes between the columns or rows of particles wherever the elements
+//! were not square, or the particles had spread).
+//!
+//! # Vertical exaggeration
+//!
+//! A particle is drawn at `z₀ + k (z − z₀)` ([`drawn_position`]), `z₀` its
+//! reference height ([`crate::swarm::History::reference_z`]): its vertical
+//! displacement `k` times, as the free surface is drawn.
 
 use std::sync::Arc;
 
@@ -18,8 +35,47 @@ use super::worker::PublishedFrame;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct Instance {
+    /// Position `(x, z)`, world units.
     pub pos: [f32; 2],
+    /// Half the quad's width and height at particle size 1, world units.
+    pub half: [f32; 2],
+    /// Vertical displacement `z − z₀` from the reference height (0 without one).
+    pub dz: f32,
     pub colour: [u8; 4],
+}
+
+/// Where the vertex shader puts a particle's centre at vertical exaggeration
+/// `k`: `(x, z + (k − 1)(z − z₀))`, that is `z₀ + k (z − z₀)`.
+pub fn drawn_position(i: &Instance, k: f32) -> [f32; 2] {
+    [i.pos[0], i.pos[1] + (k - 1.0) * i.dz]
+}
+
+/// Spacing `(dx, dz)` of `n` particles laid out as a lattice in an
+/// `hx × hz` element: `(hx/kx, hz/kz)` for the split `n = kx · kz` whose
+/// cells are nearest to square ([`crate::swarm::sub_grid`]'s layouts, and
+/// refilled elements of the same count, are such lattices). Where no split
+/// gives cells within 2 : 1 (a prime count in a square element), squares of
+/// the particle's share of the area, `√(hx hz / n)`. Either way `n` quads
+/// cover the element's area exactly.
+pub fn lattice_spacing(n: usize, hx: f64, hz: f64) -> (f64, f64) {
+    if n == 0 || !(hx > 0.0 && hz > 0.0) {
+        return (hx.max(0.0), hz.max(0.0));
+    }
+    let mut best = (f64::INFINITY, 1, n);
+    for kx in (1..=n).filter(|&k| n.is_multiple_of(k)) {
+        let kz = n / kx;
+        let skew = ((hx / kx as f64) / (hz / kz as f64)).ln().abs();
+        if skew < best.0 {
+            best = (skew, kx, kz);
+        }
+    }
+    let (skew, kx, kz) = best;
+    if skew <= 2f64.ln() + 1e-9 {
+        (hx / kx as f64, hz / kz as f64)
+    } else {
+        let s = (hx * hz / n as f64).sqrt();
+        (s, s)
+    }
 }
 
 /// World-to-clip transform of the view, and the particle size.
@@ -30,23 +86,30 @@ struct Uniforms {
     centre: [f32; 2],
     /// Clip units per world unit, in x and z.
     scale: [f32; 2],
-    /// Half the quad's side, in clip units.
-    half: [f32; 2],
-    _pad: [f32; 2],
+    /// Smallest half-size of a quad, in clip units (half a pixel).
+    min_half: [f32; 2],
+    /// Factor on every quad's size (the "particle size" slider).
+    point_scale: f32,
+    /// Vertical exaggeration of the particles' displacement.
+    exaggeration: f32,
 }
 
 const SHADER: &str = r#"
-struct Uniforms { centre: vec2<f32>, scale: vec2<f32>, half: vec2<f32>, pad: vec2<f32> };
+struct Uniforms { centre: vec2<f32>, scale: vec2<f32>, min_half: vec2<f32>, point_scale: f32, exaggeration: f32 };
 @group(0) @binding(0) var<uniform> u: Uniforms;
 
 struct Out { @builtin(position) pos: vec4<f32>, @location(0) colour: vec4<f32> };
 
 @vertex
-fn vs(@builtin(vertex_index) vi: u32, @location(0) p: vec2<f32>, @location(1) c: vec4<f32>) -> Out {
+fn vs(@builtin(vertex_index) vi: u32, @location(0) p: vec2<f32>, @location(1) half: vec2<f32>,
+      @location(2) dz: f32, @location(3) c: vec4<f32>) -> Out {
     var corners = array<vec2<f32>, 6>(
         vec2(-1.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0),
         vec2(-1.0, -1.0), vec2(1.0, 1.0), vec2(-1.0, 1.0));
-    let q = (p - u.centre) * u.scale + corners[vi] * u.half;
+    // drawn_position: z0 + k (z - z0).
+    let d = vec2(p.x, p.y + (u.exaggeration - 1.0) * dz);
+    let h = max(half * u.scale * u.point_scale, u.min_half);
+    let q = (d - u.centre) * u.scale + corners[vi] * h;
     var o: Out;
     o.pos = vec4(q, 0.0, 1.0);
     o.colour = c;
@@ -104,7 +167,7 @@ pub fn install(rs: &egui_wgpu::RenderState) {
             buffers: &[Some(wgpu::VertexBufferLayout {
                 array_stride: std::mem::size_of::<Instance>() as u64,
                 step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &wgpu::vertex_attr_array![0 => Float32x2, 1 => Unorm8x4],
+                attributes: &wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x2, 2 => Float32, 3 => Unorm8x4],
             })],
         },
         fragment: Some(wgpu::FragmentState {
@@ -167,8 +230,12 @@ pub struct ParticleCallback {
     pub zoom: f32,
     /// Size of the view in points.
     pub size: [f32; 2],
-    /// Side of a particle's quad, in points.
-    pub point_size: f32,
+    /// Factor on the quads' lattice sizes ([`Instance::half`]).
+    pub point_scale: f32,
+    /// Smallest side of a quad, in points (one pixel).
+    pub min_side: f32,
+    /// Vertical exaggeration of the particles' displacement ([`drawn_position`]).
+    pub exaggeration: f32,
 }
 
 impl CallbackTrait for ParticleCallback {
@@ -188,8 +255,9 @@ impl CallbackTrait for ParticleCallback {
         let u = Uniforms {
             centre: [self.centre[0] as f32, self.centre[1] as f32],
             scale: [2.0 * self.zoom / w, 2.0 * self.zoom / h],
-            half: [self.point_size / w, self.point_size / h],
-            _pad: [0.0; 2],
+            min_half: [self.min_side / w, self.min_side / h],
+            point_scale: self.point_scale,
+            exaggeration: self.exaggeration,
         };
         queue.write_buffer(&r.uniforms, 0, bytemuck::bytes_of(&u));
         if r.uploaded != self.frame.generation {
@@ -223,5 +291,53 @@ impl CallbackTrait for ParticleCallback {
         pass.set_bind_group(0, &r.bind_group, &[]);
         pass.set_vertex_buffer(0, r.instances.slice(..));
         pass.draw(0..6, 0..r.count);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lattice_spacing_tiles_regular_layouts() {
+        // The regular layouts of `sub_grid` on elements of several shapes:
+        // kx · kz quads of the returned size tile the element exactly.
+        for (per_cell, hx, hz) in [
+            (16, 1.0, 1.0),
+            (16, 1.5, 1.0),
+            (16, 1.0, 2.0),
+            (9, 0.3, 0.1),
+            (20, 2.0, 1.0),
+        ] {
+            let (kx, kz) = crate::swarm::sub_grid(per_cell, hx, hz);
+            let (dx, dz) = lattice_spacing(kx * kz, hx, hz);
+            assert!(
+                (dx - hx / kx as f64).abs() < 1e-12,
+                "{per_cell} {hx} {hz}: {dx} vs {}",
+                hx / kx as f64
+            );
+            assert!((dz - hz / kz as f64).abs() < 1e-12, "{per_cell} {hx} {hz}: {dz}");
+        }
+        // A prime count in a square element: squares of the particle's area.
+        let (dx, dz) = lattice_spacing(7, 1.0, 1.0);
+        assert!((dx - (1.0f64 / 7.0).sqrt()).abs() < 1e-12 && dx == dz);
+        // Degenerate input gives no panic and no NaN.
+        assert_eq!(lattice_spacing(0, 1.0, 1.0), (1.0, 1.0));
+        let (a, b) = lattice_spacing(4, 0.0, f64::NAN);
+        assert!(a.is_finite() && !b.is_nan());
+    }
+
+    #[test]
+    fn drawn_position_exaggerates_the_displacement_only() {
+        let i = Instance {
+            pos: [2.0, 0.99],
+            half: [0.1, 0.1],
+            dz: -0.01,
+            colour: [0; 4],
+        };
+        assert_eq!(drawn_position(&i, 1.0), i.pos);
+        let [x, z] = drawn_position(&i, 50.0);
+        // z₀ = 1, drawn at 1 − 50 · 0.01.
+        assert!(x == 2.0 && (z - 0.5).abs() < 1e-5, "{z}");
     }
 }

@@ -21,7 +21,8 @@ pub struct Settings {
     pub show_arrows: bool,
     /// Isotherms over the view (scenes with temperature).
     pub show_isotherms: bool,
-    /// Particle quad side relative to the mean particle spacing.
+    /// Factor on the particles' quads, each its share of its element's
+    /// lattice at 1 (a little over 1 hides the seams between moved particles).
     pub point_scale: f32,
     pub steps_per_frame: u32,
     /// Steps per second at most (0: as fast as the solver goes).
@@ -42,7 +43,7 @@ impl Default for Settings {
             show_mesh: false,
             show_arrows: false,
             show_isotherms: false,
-            point_scale: 1.25,
+            point_scale: 1.1,
             steps_per_frame: 1,
             max_rate: 0.0,
             scene: None,

@@ -170,6 +170,7 @@ pub fn state_bytes(s: &ModelState) -> usize {
         + b(&h.pressure[..])
         + b(&h.plastic_strain[..])
         + b(&h.plastic_fraction[..])
+        + b(&h.reference_z[..])
         + b(&s.yield_scale[..])
         + b(&s.solution.velocity[..])
         + b(&s.solution.pressure[..])

@@ -68,8 +68,11 @@ pub struct Overlays {
     pub arrows: bool,
     /// Contours of the nodal temperature (where the scene has one).
     pub isotherms: bool,
+    /// Factor on the particles' quads (1: each covers its share of its
+    /// element's lattice).
     pub point_scale: f32,
-    /// Factor on the free surface's displacement where the view draws it.
+    /// Factor on the vertical displacement of the free surface, where the
+    /// view draws it, and of the particles (from their reference heights).
     pub exaggeration: f32,
 }
 
@@ -88,11 +91,8 @@ pub fn show(ui: &mut egui::Ui, frame: &Arc<PublishedFrame>, view: &mut ViewTrans
     let b = Rect::from_two_pos(view.to_screen(rect, x0, z0), view.to_screen(rect, x1, z1));
     painter.rect_filled(b, 0.0, Color32::from_gray(40));
 
-    // Quad side: the mean particle spacing, never under one pixel.
-    let n = frame.instances.len().max(1) as f64;
-    let spacing = ((x1 - x0) * (z1 - z0) / n).max(0.0).sqrt() as f32;
+    // Quads of each element's lattice (`Instance::half`), never under one pixel.
     let ppp = ui.ctx().pixels_per_point();
-    let point_size = (spacing * view.zoom * overlays.point_scale).max(1.0 / ppp);
     painter.add(egui_wgpu::Callback::new_paint_callback(
         rect,
         ParticleCallback {
@@ -100,7 +100,9 @@ pub fn show(ui: &mut egui::Ui, frame: &Arc<PublishedFrame>, view: &mut ViewTrans
             centre: view.centre,
             zoom: view.zoom,
             size: [rect.width(), rect.height()],
-            point_size,
+            point_scale: overlays.point_scale,
+            min_side: 1.0 / ppp,
+            exaggeration: overlays.exaggeration,
         },
     ));
 
@@ -116,12 +118,22 @@ pub fn show(ui: &mut egui::Ui, frame: &Arc<PublishedFrame>, view: &mut ViewTrans
     if !frame.topography.is_empty() {
         draw_surface(&painter, view, rect, frame, overlays.exaggeration);
     }
+    // The factor said in the view's corner wherever it draws something
+    // exaggerated: the free surface (even at ×1), the particles.
+    if !frame.topography.is_empty() || overlays.exaggeration != 1.0 {
+        painter.text(
+            rect.left_top() + vec2(8.0, 8.0),
+            egui::Align2::LEFT_TOP,
+            exaggeration_label(overlays.exaggeration),
+            egui::FontId::proportional(13.0),
+            Color32::from_gray(220),
+        );
+    }
     colour_bar(ui, rect, frame);
     rect
 }
 
-/// The free surface, its displacement exaggerated `factor` times, and the
-/// factor said in the view's corner.
+/// The free surface, its displacement exaggerated `factor` times.
 fn draw_surface(painter: &egui::Painter, view: &ViewTransform, rect: Rect, frame: &PublishedFrame, factor: f32) {
     let Some(&top) = frame.mesh_zs.last() else {
         return;
@@ -136,18 +148,12 @@ fn draw_surface(painter: &egui::Painter, view: &ViewTransform, rect: Rect, frame
         points,
         Stroke::new(1.5, Color32::from_rgb(255, 230, 120)),
     ));
-    painter.text(
-        rect.left_top() + vec2(8.0, 8.0),
-        egui::Align2::LEFT_TOP,
-        exaggeration_label(factor),
-        egui::FontId::proportional(13.0),
-        Color32::from_gray(220),
-    );
 }
 
-/// "vertical exaggeration ×50": how the view states its factor.
+/// "vertical exaggeration ×50 of the displacement": how the view states its
+/// factor (on the vertical displacement only; the box is drawn to scale).
 pub fn exaggeration_label(factor: f32) -> String {
-    format!("vertical exaggeration ×{}", factor.round() as i64)
+    format!("vertical exaggeration ×{} of the displacement", factor.round() as i64)
 }
 
 /// Fit (new scene, resize before any pan, double-click), drag to pan,

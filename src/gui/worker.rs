@@ -16,16 +16,18 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 
 use super::RecorderFactory;
-use super::particles::Instance;
+use super::particles::{Instance, lattice_spacing};
 use super::timeline::{EarlierRun, MAX_EARLIER_RUNS, Parameters, RunCurves, Snapshot, Timeline};
 use crate::checkpoint::{Checkpoint, RunInfo};
 use crate::colour::{ColourField, Colouring, Range};
 use crate::material::Material;
+use crate::mesh::Mesh;
 use crate::model::MaterialChange;
 use crate::output::StepSink;
 use crate::probe::AnalyticError;
 use crate::rheology::ElasticSettings;
 use crate::scene::Scene;
+use crate::swarm::Swarm;
 use crate::thermal::Thermal;
 use crate::{Model, StepReport};
 
@@ -209,7 +211,8 @@ impl Worker {
     /// Builds the model of `scene` (here, so that a scene that cannot be
     /// built is an error for the caller) and starts the thread.
     pub fn spawn(scene: Scene, colouring: Colouring, recorder: Option<RecorderFactory>) -> anyhow::Result<Worker> {
-        let model = Model::new(scene.spec.clone()).with_context(|| format!("building {}", scene.path.display()))?;
+        let mut model = Model::new(scene.spec.clone()).with_context(|| format!("building {}", scene.path.display()))?;
+        track_reference_height(&mut model).context("starting the particles' reference heights")?;
         // The scene's own opening field first; a remembered field this scene
         // lacks (plastic strain without a yield law) falls back.
         let colouring = scene.opening_colour.map_or(colouring, Colouring::new);
@@ -636,6 +639,11 @@ impl State {
         self.broken = false;
         self.playing = false;
         self.message = None;
+        // The displacement the view exaggerates is counted from here (a
+        // checkpoint's particles, from the step it was saved at).
+        if let Err(e) = track_reference_height(&mut self.model) {
+            self.message = Some(format!("the particles' displacement cannot be exaggerated: {e}"));
+        }
         self.warning = None;
         if !self.colouring.field.available(&self.model) {
             self.colouring = Colouring::new(ColourField::SqrtJ2);
@@ -744,16 +752,7 @@ impl State {
         self.generation += 1;
         let t0 = Instant::now();
         let range = self.colouring.apply(&self.model, &mut self.values, &mut self.rgba);
-        let sw = &self.model.swarm();
-        let instances: Vec<Instance> =
-            sw.x.iter()
-                .zip(&sw.z)
-                .zip(&self.rgba)
-                .map(|((&x, &z), &c)| Instance {
-                    pos: [x as f32, z as f32],
-                    colour: c,
-                })
-                .collect();
+        let instances = instances(self.model.mesh(), self.model.swarm(), &self.rgba);
         let colour_seconds = t0.elapsed().as_secs_f64();
         let mesh = &self.model.mesh();
         let v = &self.model.solution().velocity;
@@ -837,4 +836,39 @@ impl State {
                 .collect(),
         }
     }
+}
+
+/// The particles in the GPU's layout: position, colour, the quad of the
+/// lattice its element holds ([`lattice_spacing`]) and its displacement from
+/// its reference height (0 where the swarm has none).
+fn instances(mesh: &Mesh, sw: &Swarm, rgba: &[[u8; 4]]) -> Vec<Instance> {
+    let z0 = &sw.history.reference_z;
+    let mut out = Vec::with_capacity(sw.len());
+    for (e, cell) in sw.cell_start.windows(2).enumerate() {
+        let (hx, hz) = mesh.element_size(e);
+        let (dx, dz) = lattice_spacing(cell[1] - cell[0], hx, hz);
+        let half = [(0.5 * dx) as f32, (0.5 * dz) as f32];
+        for p in cell[0]..cell[1].min(sw.len()) {
+            out.push(Instance {
+                pos: [sw.x[p] as f32, sw.z[p] as f32],
+                half,
+                dz: z0.get(p).map_or(0.0, |&z0| (sw.z[p] - z0) as f32),
+                colour: rgba.get(p).copied().unwrap_or([0, 0, 0, 255]),
+            });
+        }
+    }
+    out
+}
+
+/// Starts the particles' reference heights on a model that lacks them (the
+/// window's vertical exaggeration draws the displacement from them). The
+/// model lets nothing outside it change its swarm, so this goes through its
+/// state as a rewind does: the same state back, with the column added.
+fn track_reference_height(model: &mut Model) -> crate::Result<()> {
+    if model.swarm().history.has_reference_height() {
+        return Ok(());
+    }
+    let mut state = model.checkpoint_state();
+    state.swarm.enable_reference_height();
+    model.restore_state(state)
 }

@@ -981,13 +981,13 @@ fn gui_profile_plot_and_vertical_exaggeration() {
     h.run_steps(2);
     assert_eq!(h.state().frame().profiles.len(), 1);
     assert!(
-        h.query_by_label("vertical exaggeration ×1").is_some(),
+        h.query_by_label("vertical exaggeration ×1 of the displacement").is_some(),
         "no exaggeration label"
     );
     slider(&h, "vertical exaggeration").set_value_accesskit(50.0);
     h.run_steps(2);
     assert!(
-        h.query_by_label("vertical exaggeration ×50").is_some(),
+        h.query_by_label("vertical exaggeration ×50 of the displacement").is_some(),
         "the slider did not set ×50"
     );
     steps(&mut h, 2, 2);
@@ -1009,4 +1009,50 @@ fn gui_profile_plot_and_vertical_exaggeration() {
         "window_flexure_profile",
         &SnapshotOptions::new().threshold(2.0).max_failed_pixels(2000),
     );
+}
+
+/// Plate flexure after some steps: at ×50 the view draws each particle at
+/// `z₀ + 50 (z − z₀)`, so the drawn heights differ from ×1 by 49 times the
+/// particles' vertical displacement, which near the load is the plate's
+/// deflection (the free surface's); at ×1 the particles are drawn where they are.
+#[test]
+fn gui_particles_drawn_with_vertical_exaggeration() {
+    let mut h = harness(app("plate-flexure.toml", &["mesh.nx=30", "particles.per_cell=4"], None));
+    h.run_steps(2);
+    steps(&mut h, 8, 8);
+    let frame = h.state().frame().clone();
+    // ×1 is the identity.
+    let at1 = h.state().view.drawn_particle_heights(&frame);
+    assert_eq!(at1.len(), frame.instances.len());
+    assert!(frame.instances.iter().zip(&at1).all(|(i, &z)| z == i.pos[1]));
+    slider(&h, "vertical exaggeration").set_value_accesskit(50.0);
+    h.run_steps(2);
+    assert!(h.query_by_label("vertical exaggeration ×50 of the displacement").is_some());
+    let at50 = h.state().view.drawn_particle_heights(&frame);
+    // The deepest deflection of the surface, and the largest downward
+    // displacement of a particle: the same bend, seen by nodes and particles.
+    let w = frame.topography.iter().copied().fold(f64::INFINITY, f64::min);
+    let sink = frame.instances.iter().map(|i| i.dz).fold(f32::INFINITY, f32::min) as f64;
+    assert!(w < -1e-4, "the plate has not bent: w = {w}");
+    assert!((sink / w - 1.0).abs() < 0.3, "particles sank {sink}, the surface {w}");
+    // Drawn 49 displacements lower than at ×1, nowhere else moved.
+    let shift: Vec<f64> = at50.iter().zip(&at1).map(|(a, b)| (a - b) as f64).collect();
+    let deepest = shift.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!((deepest / (49.0 * w) - 1.0).abs() < 0.3, "drawn {deepest} lower, 49 w = {}", 49.0 * w);
+    for (s, i) in shift.iter().zip(&frame.instances) {
+        assert!((s - 49.0 * i.dz as f64).abs() < 1e-4, "{s} against 49 · {}", i.dz);
+    }
+}
+
+/// A scene without a free surface: the factor is stated in the view as soon
+/// as it exaggerates the particles, and not at ×1.
+#[test]
+fn gui_exaggeration_label_without_free_surface() {
+    let mut h = harness(app("compression-viscous.toml", SMALL, None));
+    h.run_steps(2);
+    assert!(h.state().frame().topography.is_empty());
+    assert!(h.query_by_label_contains("vertical exaggeration ×").is_none());
+    slider(&h, "vertical exaggeration").set_value_accesskit(5.0);
+    h.run_steps(2);
+    assert!(h.query_by_label("vertical exaggeration ×5 of the displacement").is_some());
 }

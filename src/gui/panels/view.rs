@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex};
 use anyhow::Context as _;
 use eframe::egui::{self, Rect, RichText, Slider};
 
+use super::super::particles;
 use super::super::settings::Settings;
 use super::super::view::{self, Overlays, ViewTransform};
 use super::PublishedFrame;
@@ -18,6 +19,8 @@ pub struct ViewPanel {
     show_plot: bool,
     transform: ViewTransform,
     rect: Rect,
+    /// The vertical exaggeration the view was last drawn with.
+    drawn_exaggeration: f32,
     /// Written by the screenshot callback.
     shot: Arc<Mutex<Option<String>>>,
 }
@@ -35,6 +38,7 @@ impl ViewPanel {
             show_plot: s.show_plot,
             transform: ViewTransform::default(),
             rect: Rect::NOTHING,
+            drawn_exaggeration: 1.0,
             shot: Arc::new(Mutex::new(None)),
         }
     }
@@ -81,14 +85,17 @@ impl ViewPanel {
                 ));
         }
         ui.add(Slider::new(&mut self.overlays.point_scale, 0.2..=3.0).text("particle size"));
-        if !frame.topography.is_empty() {
-            ui.add(
-                Slider::new(&mut self.overlays.exaggeration, 1.0..=200.0)
-                    .logarithmic(true)
-                    .integer()
-                    .text("vertical exaggeration"),
-            )
-            .on_hover_text("scales the drawn free surface's displacement");
+        ui.add(
+            Slider::new(&mut self.overlays.exaggeration, 1.0..=200.0)
+                .logarithmic(true)
+                .integer()
+                .text("vertical exaggeration"),
+        )
+        .on_hover_text(
+            "scales the drawn vertical displacement of the particles (from their heights when the \
+             model was built) and of the free surface; the box stays to scale",
+        );
+        if !frame.topography.is_empty() || self.overlays.exaggeration != 1.0 {
             ui.label(view::exaggeration_label(self.overlays.exaggeration));
         }
         ui.horizontal(|ui| {
@@ -120,6 +127,18 @@ impl ViewPanel {
             ..self.overlays
         };
         self.rect = view::show(ui, frame, &mut self.transform, overlays);
+        self.drawn_exaggeration = overlays.exaggeration;
+    }
+
+    /// The heights the last drawn view put the particles' centres at
+    /// (their vertical displacement exaggerated as it was drawn, by
+    /// [`particles::drawn_position`]); tests compare them between factors.
+    pub fn drawn_particle_heights(&self, frame: &PublishedFrame) -> Vec<f32> {
+        frame
+            .instances
+            .iter()
+            .map(|i| particles::drawn_position(i, self.drawn_exaggeration)[1])
+            .collect()
     }
 
     /// Saves a PNG of the model view (the next frame's pixels).
