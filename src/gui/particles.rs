@@ -2,7 +2,7 @@
 //! paint callback).
 //!
 //! Each particle is one [`Instance`] (position, its vertical displacement,
-//! the half-sizes of its quad and RGBA, 24 bytes); the vertex shader expands
+//! the half-sizes of its quad, its vertical strain and RGBA, 28 bytes); the vertex shader expands
 //! it into a quad of six vertices. The instance buffer is rewritten in one
 //! `write_buffer` only when the worker has published a new frame, so a still
 //! picture (paused, panning, a new exaggeration or particle size) costs no
@@ -11,11 +11,13 @@
 //! # Quad sizes
 //!
 //! A quad is as large as the particle's share of the lattice its element
-//! holds ([`lattice_spacing`]): `hx/kx × hz/kz` for `n = kx · kz` particles
-//! in an `hx × hz` element, so a regular layout on elements of any aspect
-//! ratio tiles the box without gaps (one square side for the whole box left
-//! stripes between the columns or rows of particles wherever the elements
-//! were not square, or the particles had spread).
+//! holds ([`lattice_spacing`]): `hx/kx × hz/kz` for `kx × kz` particles in
+//! an `hx × hz` element, so a regular layout on elements of any aspect ratio
+//! tiles the box without gaps, and the quads of a spread element share its
+//! area in the shape its particles are spread (one square side, the mean
+//! spacing, for the whole box left stripes between the columns or rows of
+//! particles wherever the elements were not square, or the particles had
+//! spread).
 //!
 //! # Vertical exaggeration
 //!
@@ -41,6 +43,10 @@ pub struct Instance {
     pub half: [f32; 2],
     /// Vertical displacement `z − z₀` from the reference height (0 without one).
     pub dz: f32,
+    /// Its vertical gradient `∂(z − z₀)/∂z` in the particle's element (least
+    /// squares): at exaggeration `k` the quad is drawn `1 + (k − 1)·stretch`
+    /// times as tall, so an exaggerated column stays closed.
+    pub stretch: f32,
     pub colour: [u8; 4],
 }
 
@@ -50,32 +56,30 @@ pub fn drawn_position(i: &Instance, k: f32) -> [f32; 2] {
     [i.pos[0], i.pos[1] + (k - 1.0) * i.dz]
 }
 
-/// Spacing `(dx, dz)` of `n` particles laid out as a lattice in an
-/// `hx × hz` element: `(hx/kx, hz/kz)` for the split `n = kx · kz` whose
-/// cells are nearest to square ([`crate::swarm::sub_grid`]'s layouts, and
-/// refilled elements of the same count, are such lattices). Where no split
-/// gives cells within 2 : 1 (a prime count in a square element), squares of
-/// the particle's share of the area, `√(hx hz / n)`. Either way `n` quads
-/// cover the element's area exactly.
-pub fn lattice_spacing(n: usize, hx: f64, hz: f64) -> (f64, f64) {
-    if n == 0 || !(hx > 0.0 && hz > 0.0) {
-        return (hx.max(0.0), hz.max(0.0));
+/// Spacing `(dx, dz)` of the particles at local coordinates `xi`, `eta` of
+/// an `hx × hz` element, read as a lattice: `kx` columns of particles spread
+/// evenly over `[−1, 1]` have `var ξ = (1 − 1/kx²)/3`, so each axis's
+/// variance gives its count of columns or rows, and their ratio is kept
+/// while `kx · kz` is scaled to the particle count `n`. A regular
+/// `kx × kz` layout ([`crate::swarm::Swarm::regular`], of any aspect ratio)
+/// gets exactly `(hx/kx, hz/kz)`; any layout gets quads that together have
+/// the element's area, shaped as its particles are spread.
+pub fn lattice_spacing(xi: &[f64], eta: &[f64], hx: f64, hz: f64) -> (f64, f64) {
+    let n = xi.len().min(eta.len());
+    let (hx, hz) = (hx.max(0.0), hz.max(0.0));
+    if n == 0 {
+        return (hx, hz);
     }
-    let mut best = (f64::INFINITY, 1, n);
-    for kx in (1..=n).filter(|&k| n.is_multiple_of(k)) {
-        let kz = n / kx;
-        let skew = ((hx / kx as f64) / (hz / kz as f64)).ln().abs();
-        if skew < best.0 {
-            best = (skew, kx, kz);
-        }
-    }
-    let (skew, kx, kz) = best;
-    if skew <= 2f64.ln() + 1e-9 {
-        (hx / kx as f64, hz / kz as f64)
-    } else {
-        let s = (hx * hz / n as f64).sqrt();
-        (s, s)
-    }
+    let nf = n as f64;
+    let count = |v: &[f64]| {
+        let mean = v[..n].iter().sum::<f64>() / nf;
+        let var = v[..n].iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / nf;
+        let k = 1.0 / (1.0 - 3.0 * var).max(1.0 / (nf * nf)).sqrt();
+        if k.is_finite() { k.clamp(1.0, nf) } else { 1.0 }
+    };
+    let ratio = count(xi) / count(eta);
+    let (kx, kz) = ((nf * ratio).sqrt(), (nf / ratio).sqrt());
+    (hx / kx, hz / kz)
 }
 
 /// World-to-clip transform of the view, and the particle size.
@@ -86,7 +90,9 @@ struct Uniforms {
     centre: [f32; 2],
     /// Clip units per world unit, in x and z.
     scale: [f32; 2],
-    /// Smallest half-size of a quad, in clip units (half a pixel).
+    /// Half a pixel, in clip units: added to every quad's half-size, so that
+    /// neighbours overlap by a pixel (no raster seams where quads only
+    /// touch, no quad under a pixel).
     min_half: [f32; 2],
     /// Factor on every quad's size (the "particle size" slider).
     point_scale: f32,
@@ -102,13 +108,14 @@ struct Out { @builtin(position) pos: vec4<f32>, @location(0) colour: vec4<f32> }
 
 @vertex
 fn vs(@builtin(vertex_index) vi: u32, @location(0) p: vec2<f32>, @location(1) half: vec2<f32>,
-      @location(2) dz: f32, @location(3) c: vec4<f32>) -> Out {
+      @location(2) dz: f32, @location(3) stretch: f32, @location(4) c: vec4<f32>) -> Out {
     var corners = array<vec2<f32>, 6>(
         vec2(-1.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0),
         vec2(-1.0, -1.0), vec2(1.0, 1.0), vec2(-1.0, 1.0));
     // drawn_position: z0 + k (z - z0).
     let d = vec2(p.x, p.y + (u.exaggeration - 1.0) * dz);
-    let h = max(half * u.scale * u.point_scale, u.min_half);
+    let tall = vec2(1.0, max(1.0 + (u.exaggeration - 1.0) * stretch, 0.0));
+    let h = half * tall * u.scale * u.point_scale + u.min_half;
     let q = (d - u.centre) * u.scale + corners[vi] * h;
     var o: Out;
     o.pos = vec4(q, 0.0, 1.0);
@@ -167,7 +174,7 @@ pub fn install(rs: &egui_wgpu::RenderState) {
             buffers: &[Some(wgpu::VertexBufferLayout {
                 array_stride: std::mem::size_of::<Instance>() as u64,
                 step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x2, 2 => Float32, 3 => Unorm8x4],
+                attributes: &wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x2, 2 => Float32, 3 => Float32, 4 => Unorm8x4],
             })],
         },
         fragment: Some(wgpu::FragmentState {
@@ -232,7 +239,7 @@ pub struct ParticleCallback {
     pub size: [f32; 2],
     /// Factor on the quads' lattice sizes ([`Instance::half`]).
     pub point_scale: f32,
-    /// Smallest side of a quad, in points (one pixel).
+    /// One pixel, in points (added to every quad's side).
     pub min_side: f32,
     /// Vertical exaggeration of the particles' displacement ([`drawn_position`]).
     pub exaggeration: f32,
@@ -307,24 +314,35 @@ mod tests {
             (16, 1.5, 1.0),
             (16, 1.0, 2.0),
             (9, 0.3, 0.1),
-            (20, 2.0, 1.0),
+            (4, 0.2, 0.7 / 21.0),
+            (1, 1.0, 3.0),
         ] {
             let (kx, kz) = crate::swarm::sub_grid(per_cell, hx, hz);
-            let (dx, dz) = lattice_spacing(kx * kz, hx, hz);
+            let (mut xi, mut eta) = (Vec::new(), Vec::new());
+            for j in 0..kz {
+                for i in 0..kx {
+                    xi.push(-1.0 + (2 * i + 1) as f64 / kx as f64);
+                    eta.push(-1.0 + (2 * j + 1) as f64 / kz as f64);
+                }
+            }
+            let (dx, dz) = lattice_spacing(&xi, &eta, hx, hz);
             assert!(
-                (dx - hx / kx as f64).abs() < 1e-12,
+                (dx - hx / kx as f64).abs() < 1e-9 * hx,
                 "{per_cell} {hx} {hz}: {dx} vs {}",
                 hx / kx as f64
             );
-            assert!((dz - hz / kz as f64).abs() < 1e-12, "{per_cell} {hx} {hz}: {dz}");
+            assert!((dz - hz / kz as f64).abs() < 1e-9 * hz, "{per_cell} {hx} {hz}: {dz}");
         }
-        // A prime count in a square element: squares of the particle's area.
-        let (dx, dz) = lattice_spacing(7, 1.0, 1.0);
-        assert!((dx - (1.0f64 / 7.0).sqrt()).abs() < 1e-12 && dx == dz);
+        // Scattered particles in one row: quads of the element's area,
+        // narrow along the row and as tall as the element is, nearly.
+        let xi = [-0.9, -0.3, 0.2, 0.8, 0.5, -0.6, 0.0];
+        let eta = [0.1, -0.05, 0.0, 0.08, -0.1, 0.02, 0.05];
+        let (dx, dz) = lattice_spacing(&xi, &eta, 1.0, 1.0);
+        assert!((dx * dz * 7.0 - 1.0).abs() < 1e-12 && dz > 3.0 * dx, "{dx} {dz}");
         // Degenerate input gives no panic and no NaN.
-        assert_eq!(lattice_spacing(0, 1.0, 1.0), (1.0, 1.0));
-        let (a, b) = lattice_spacing(4, 0.0, f64::NAN);
-        assert!(a.is_finite() && !b.is_nan());
+        assert_eq!(lattice_spacing(&[], &[], 1.0, 1.0), (1.0, 1.0));
+        let (a, b) = lattice_spacing(&[0.5; 4], &[0.1, 0.2, 0.3, 0.4], 0.0, f64::NAN);
+        assert!(a.is_finite() && b.is_finite());
     }
 
     #[test]
@@ -333,6 +351,7 @@ mod tests {
             pos: [2.0, 0.99],
             half: [0.1, 0.1],
             dz: -0.01,
+            stretch: 0.0,
             colour: [0; 4],
         };
         assert_eq!(drawn_position(&i, 1.0), i.pos);

@@ -91,7 +91,7 @@ pub fn show(ui: &mut egui::Ui, frame: &Arc<PublishedFrame>, view: &mut ViewTrans
     let b = Rect::from_two_pos(view.to_screen(rect, x0, z0), view.to_screen(rect, x1, z1));
     painter.rect_filled(b, 0.0, Color32::from_gray(40));
 
-    // Quads of each element's lattice (`Instance::half`), never under one pixel.
+    // Quads of each element's lattice (`Instance::half`), a pixel larger.
     let ppp = ui.ctx().pixels_per_point();
     painter.add(egui_wgpu::Callback::new_paint_callback(
         rect,

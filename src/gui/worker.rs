@@ -846,18 +846,41 @@ fn instances(mesh: &Mesh, sw: &Swarm, rgba: &[[u8; 4]]) -> Vec<Instance> {
     let mut out = Vec::with_capacity(sw.len());
     for (e, cell) in sw.cell_start.windows(2).enumerate() {
         let (hx, hz) = mesh.element_size(e);
-        let (dx, dz) = lattice_spacing(cell[1] - cell[0], hx, hz);
+        let r = cell[0]..cell[1].min(sw.len());
+        let (dx, dz) = lattice_spacing(&sw.xi[r.clone()], &sw.eta[r.clone()], hx, hz);
         let half = [(0.5 * dx) as f32, (0.5 * dz) as f32];
-        for p in cell[0]..cell[1].min(sw.len()) {
+        let stretch = vertical_strain(&sw.z[r.clone()], z0.get(r.clone()).unwrap_or(&[])) as f32;
+        for p in r {
             out.push(Instance {
                 pos: [sw.x[p] as f32, sw.z[p] as f32],
                 half,
                 dz: z0.get(p).map_or(0.0, |&z0| (sw.z[p] - z0) as f32),
+                stretch,
                 colour: rgba.get(p).copied().unwrap_or([0, 0, 0, 255]),
             });
         }
     }
     out
+}
+
+/// The least-squares slope of the displacement `z − z₀` against `z` over
+/// one element's particles (0 without reference heights, or with all the
+/// particles at one height).
+fn vertical_strain(z: &[f64], z0: &[f64]) -> f64 {
+    let n = z.len().min(z0.len());
+    if n < 2 {
+        return 0.0;
+    }
+    let mz = z[..n].iter().sum::<f64>() / n as f64;
+    let md = (0..n).map(|p| z[p] - z0[p]).sum::<f64>() / n as f64;
+    let (mut cov, mut var) = (0.0, 0.0);
+    for p in 0..n {
+        let a = z[p] - mz;
+        cov += a * (z[p] - z0[p] - md);
+        var += a * a;
+    }
+    let s = cov / var;
+    if s.is_finite() { s } else { 0.0 }
 }
 
 /// Starts the particles' reference heights on a model that lacks them (the

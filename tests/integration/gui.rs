@@ -981,13 +981,15 @@ fn gui_profile_plot_and_vertical_exaggeration() {
     h.run_steps(2);
     assert_eq!(h.state().frame().profiles.len(), 1);
     assert!(
-        h.query_by_label("vertical exaggeration ×1 of the displacement").is_some(),
+        h.query_by_label("vertical exaggeration ×1 of the displacement")
+            .is_some(),
         "no exaggeration label"
     );
     slider(&h, "vertical exaggeration").set_value_accesskit(50.0);
     h.run_steps(2);
     assert!(
-        h.query_by_label("vertical exaggeration ×50 of the displacement").is_some(),
+        h.query_by_label("vertical exaggeration ×50 of the displacement")
+            .is_some(),
         "the slider did not set ×50"
     );
     steps(&mut h, 2, 2);
@@ -1027,7 +1029,10 @@ fn gui_particles_drawn_with_vertical_exaggeration() {
     assert!(frame.instances.iter().zip(&at1).all(|(i, &z)| z == i.pos[1]));
     slider(&h, "vertical exaggeration").set_value_accesskit(50.0);
     h.run_steps(2);
-    assert!(h.query_by_label("vertical exaggeration ×50 of the displacement").is_some());
+    assert!(
+        h.query_by_label("vertical exaggeration ×50 of the displacement")
+            .is_some()
+    );
     let at50 = h.state().view.drawn_particle_heights(&frame);
     // The deepest deflection of the surface, and the largest downward
     // displacement of a particle: the same bend, seen by nodes and particles.
@@ -1038,7 +1043,11 @@ fn gui_particles_drawn_with_vertical_exaggeration() {
     // Drawn 49 displacements lower than at ×1, nowhere else moved.
     let shift: Vec<f64> = at50.iter().zip(&at1).map(|(a, b)| (a - b) as f64).collect();
     let deepest = shift.iter().copied().fold(f64::INFINITY, f64::min);
-    assert!((deepest / (49.0 * w) - 1.0).abs() < 0.3, "drawn {deepest} lower, 49 w = {}", 49.0 * w);
+    assert!(
+        (deepest / (49.0 * w) - 1.0).abs() < 0.3,
+        "drawn {deepest} lower, 49 w = {}",
+        49.0 * w
+    );
     for (s, i) in shift.iter().zip(&frame.instances) {
         assert!((s - 49.0 * i.dz as f64).abs() < 1e-4, "{s} against 49 · {}", i.dz);
     }
@@ -1054,5 +1063,8 @@ fn gui_exaggeration_label_without_free_surface() {
     assert!(h.query_by_label_contains("vertical exaggeration ×").is_none());
     slider(&h, "vertical exaggeration").set_value_accesskit(5.0);
     h.run_steps(2);
-    assert!(h.query_by_label("vertical exaggeration ×5 of the displacement").is_some());
+    assert!(
+        h.query_by_label("vertical exaggeration ×5 of the displacement")
+            .is_some()
+    );
 }
