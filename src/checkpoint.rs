@@ -36,7 +36,7 @@ use crate::error::{Error, Result};
 use crate::model::StepReport;
 use crate::output::StepSink;
 use crate::probe::Tracer;
-use crate::stokes::StokesSolution;
+use crate::stokes::{FactorState, StokesSolution};
 use crate::swarm::{History, Swarm};
 
 /// Version of the layout above (a reader refuses another).
@@ -75,11 +75,10 @@ pub struct ModelState {
     /// The solver's largest element velocity gradient so far (its divergence scale).
     pub rate_reference: f64,
     /// The matrix the solver's factor is of, which preconditions the next
-    /// changed matrices (`stokes::FactorReuse`), and the solver's back-off
-    /// after CG failures (changed matrices to factorise without trying CG,
-    /// failures in a row).
+    /// changed matrices (`stokes::FactorReuse`), and the rest of the
+    /// solver's reuse state (its back-off after CG failures, its energy scale).
     pub factored_matrix: Vec<f64>,
-    pub factor_backoff: [u32; 2],
+    pub factor_state: FactorState,
 }
 
 /// What a checkpoint says about itself and the run (`meta.toml`).
@@ -100,7 +99,7 @@ pub struct Meta {
     pub last_max_speed: f64,
     pub stabilization_dt: f64,
     pub rate_reference: f64,
-    pub factor_backoff: [u32; 2],
+    pub factor_state: FactorState,
     pub steady_steps: u64,
     pub velocity_history_time: Option<f64>,
 }
@@ -434,7 +433,7 @@ impl Checkpoint {
             steady_last: f64s("state/steady_last")?,
             rate_reference: meta.rate_reference,
             factored_matrix: f64s("solver/factored_matrix")?,
-            factor_backoff: meta.factor_backoff,
+            factor_state: meta.factor_state,
         };
         Ok(Checkpoint { meta, state })
     }
@@ -510,7 +509,7 @@ impl Checkpoint {
             last_max_speed: state.last_max_speed,
             stabilization_dt: state.stabilization_dt,
             rate_reference: state.rate_reference,
-            factor_backoff: state.factor_backoff,
+            factor_state: state.factor_state,
             steady_steps: state.steady_steps as u64,
             velocity_history_time: state.velocity_history.as_ref().map(|(t, _)| *t),
         };

@@ -47,6 +47,8 @@
 
 use std::time::Instant;
 
+use serde::{Deserialize, Serialize};
+
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::cholesky::{
@@ -184,8 +186,9 @@ pub struct FactorReuse {
     /// Whether a changed matrix may be solved with the old factor.
     pub enabled: bool,
     /// CG stops at `‖r‖_{K₀⁻¹} ≤ tolerance · ‖x‖_K` (the error in the
-    /// energy norm relative to the solution's) once it has also reduced
-    /// the start's residual `‖r₀‖_{K₀⁻¹}` by `reduction`.
+    /// energy norm relative to the solution's); in the pressure iteration's
+    /// later solves, only once it has also reduced the start's residual
+    /// `‖r₀‖_{K₀⁻¹}` by `reduction`.
     pub tolerance: f64,
     pub reduction: f64,
 }
@@ -371,6 +374,8 @@ pub struct StokesSolver {
     failures: u32,
     /// CG iterations one Stokes solve may spend ([`StokesSolver::reuse_budget`]).
     reuse_budget: usize,
+    /// Largest solution energy `bᵀx` of a CG solve so far (its tolerance's floor).
+    energy_reference: f64,
     /// Work buffers of the conjugate gradients.
     cg: CgBuffers,
     work: SolverWork,
@@ -401,6 +406,18 @@ impl SolverWork {
             triangular_solves: self.triangular_solves - earlier.triangular_solves,
         }
     }
+}
+
+/// What decides a solver's next reuse decisions besides its factor
+/// ([`FactorReuse`]; stored in checkpoints).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FactorState {
+    /// Changed matrices still to be factorised without trying CG.
+    pub skip_reuse: u32,
+    /// CG failures in a row.
+    pub failures: u32,
+    /// Largest solution energy of a CG solve so far.
+    pub energy_reference: f64,
 }
 
 /// Vectors of the preconditioned conjugate gradients (kept between solves).
@@ -566,6 +583,7 @@ impl StokesSolver {
             skip_reuse: 0,
             failures: 0,
             reuse_budget: 0,
+            energy_reference: 0.0,
             cg: CgBuffers::default(),
             work: SolverWork::default(),
         };
@@ -580,18 +598,24 @@ impl StokesSolver {
         ((self.factor_flops() / per_iteration) as usize).max(2)
     }
 
-    /// The matrix the current factor is of (empty: none yet), and the
-    /// changed matrices still to be factorised without CG and the CG
-    /// failures in a row ([`FactorReuse`]): the solver's state
+    /// The matrix the current factor is of (empty: none yet) and the rest
+    /// of the reuse state ([`FactorState`]): the solver's state
     /// that decides its next solves ([`FactorReuse`]), for a checkpoint.
-    pub fn factor_state(&self) -> (&[f64], [u32; 2]) {
-        (&self.factored_values, [self.skip_reuse, self.failures])
+    pub fn factor_state(&self) -> (&[f64], FactorState) {
+        (
+            &self.factored_values,
+            FactorState {
+                skip_reuse: self.skip_reuse,
+                failures: self.failures,
+                energy_reference: self.energy_reference,
+            },
+        )
     }
 
     /// Puts back a [`StokesSolver::factor_state`]: factorises the stored
     /// matrix, so that a resumed run preconditions with the factor the
     /// interrupted one had.
-    pub fn restore_factor_state(&mut self, matrix: &[f64], backoff: [u32; 2]) -> Result<(), StokesError> {
+    pub fn restore_factor_state(&mut self, matrix: &[f64], state: FactorState) -> Result<(), StokesError> {
         if !matrix.is_empty() {
             if matrix.len() != self.values.len() {
                 return Err(StokesError::Factorisation(format!(
@@ -605,7 +629,9 @@ impl StokesSolver {
             self.factorise(&mut stats)?;
             self.work = SolverWork::default();
         }
-        [self.skip_reuse, self.failures] = backoff;
+        self.skip_reuse = state.skip_reuse;
+        self.failures = state.failures;
+        self.energy_reference = state.energy_reference;
         Ok(())
     }
 
@@ -857,12 +883,12 @@ impl StokesSolver {
         let iterated = keep.iter().any(|&k| k > 0.0);
         let mut rhs = Vec::with_capacity(self.n_equations);
         let mut max_iterations = self.settings.max_iterations.max(1);
-        let mut it = 0;
+        let (mut it, mut first_compared) = (0, 0);
         while it < max_iterations {
             self.pressure_rhs(mesh, coeffs, asm, &solution.pressure, &mut rhs);
             if preconditioned {
                 let left = self.reuse_budget.saturating_sub(stats.cg_iterations);
-                let (iterations, converged) = self.conjugate_gradients(&rhs, &solution.velocity, left);
+                let (iterations, converged) = self.conjugate_gradients(&rhs, &solution.velocity, left, it > 0);
                 stats.cg_iterations += iterations;
                 if converged {
                     std::mem::swap(&mut rhs, &mut self.cg.x);
@@ -871,6 +897,7 @@ impl StokesSolver {
                     // serves the rest of the solve directly.
                     preconditioned = false;
                     failed = true;
+                    first_compared = it;
                     self.factorise(&mut stats)?;
                 }
             }
@@ -916,7 +943,7 @@ impl StokesSolver {
             // velocity gradient cannot fall further. Stop when an iteration
             // no longer halves it and it is within STALL_FACTOR × tolerance,
             // and say so: the solution is accepted as stalled, not converged.
-            let stalling = it > 0
+            let stalling = it > first_compared
                 && stats.divergence_residual > 0.5 * previous
                 && stats.divergence_residual <= STALL_FACTOR * self.settings.divergence_tolerance;
             it += 1;
@@ -929,6 +956,8 @@ impl StokesSolver {
                 failed = true;
                 self.factorise(&mut stats)?;
                 max_iterations = it + self.settings.max_iterations.max(1);
+                // The exact solves' residuals are compared among themselves.
+                first_compared = it;
                 continue;
             }
             if stalling {
@@ -988,15 +1017,22 @@ impl StokesSolver {
     /// Solves `K x = b` by conjugate gradients preconditioned with the
     /// factor of an earlier matrix ([`FactorReuse`]), from the free
     /// components of `start` (the last velocity: the previous iterate or
-    /// step). The solution is left in `self.cg.x`; returns the iterations
-    /// and whether they reached the tolerance within `max_iterations`.
+    /// step; `correction`: a later solve of the pressure iteration). The
+    /// solution is left in `self.cg.x`; returns the iterations and whether
+    /// they reached the tolerance within `max_iterations`.
     ///
     /// The stopping test uses the preconditioned residual
     /// `rᵀz = rᵀ K₀⁻¹ r`, which for `K₀ ≈ K` is the squared energy norm of
     /// the error, against `bᵀ x = xᵀ K x` at the iterate, the squared energy
     /// norm of the solution: a relative error in the norm the problem
     /// minimises.
-    fn conjugate_gradients(&mut self, b: &[f64], start: &[f64], max_iterations: usize) -> (usize, bool) {
+    fn conjugate_gradients(
+        &mut self,
+        b: &[f64],
+        start: &[f64],
+        max_iterations: usize,
+        correction: bool,
+    ) -> (usize, bool) {
         let n = self.n_equations;
         let mut cg = std::mem::take(&mut self.cg);
         for v in [&mut cg.x, &mut cg.r, &mut cg.z, &mut cg.p, &mut cg.q] {
@@ -1017,15 +1053,30 @@ impl StokesSolver {
         let mut rz = dot(&cg.r, &cg.z);
         // Converged when the error is small against the solution, in the
         // energy norm (`xᵀ K x = bᵀ x` at the iterate: no extra triangular
-        // solve), and against the start's: the pressure iteration's later
-        // solves change the velocity by little, and a test against the
-        // solution alone would accept the start and stall the iteration.
+        // solve), and, for a `correction` (the pressure iteration's later
+        // solves, which change the velocity by little), against the
+        // start's too: a test against the solution alone would accept the
+        // start there and stall the iteration. A first solve whose start
+        // already passes (a matrix changed by round-off) takes no iteration.
+        //
+        // The solution's energy is judged against no less than a millionth
+        // of the largest this solver has seen (a thousandth of its norm):
+        // once a flow has stopped (unloading, relaxation at rest) its
+        // velocity is round-off, which no tolerance relative to itself
+        // can resolve, as the divergence scale does in the pressure
+        // iteration.
         let reuse = self.settings.reuse;
-        let (tol2, reduction2, rz0) = (reuse.tolerance.powi(2), reuse.reduction.powi(2), rz);
-        let converged = |rz: f64, x: &[f64]| rz <= tol2 * dot(b, x).max(0.0) && rz <= reduction2 * rz0;
+        let (tol2, rz0) = (reuse.tolerance.powi(2), rz);
+        let reduction2 = if correction {
+            reuse.reduction.powi(2)
+        } else {
+            f64::INFINITY
+        };
+        let floor = 1e-6 * self.energy_reference;
+        let converged = |rz: f64, x: &[f64]| rz <= tol2 * dot(b, x).max(floor) && rz <= reduction2 * rz0;
         let mut result = None;
-        if rz == 0.0 {
-            result = Some(0); // the start solves it exactly (or b = 0)
+        if rz == 0.0 || (!correction && converged(rz, &cg.x)) {
+            result = Some(0); // the start solves it (or b = 0)
         }
         cg.p.copy_from_slice(&cg.z);
         let mut k = 0;
@@ -1054,6 +1105,7 @@ impl StokesSolver {
                 *p = z + beta * *p;
             }
         }
+        self.energy_reference = self.energy_reference.max(dot(b, &cg.x));
         self.cg = cg;
         match result {
             Some(iterations) => (iterations, true),

@@ -51,7 +51,7 @@ impl Model {
             steady_last: self.steady_last.clone(),
             rate_reference: self.solver.rate_reference(),
             factored_matrix: self.solver.factor_state().0.to_vec(),
-            factor_backoff: self.solver.factor_state().1,
+            factor_state: self.solver.factor_state().1,
         }
     }
 
@@ -83,7 +83,7 @@ impl Model {
         self.steady_last = s.steady_last;
         self.solver.set_rate_reference(s.rate_reference);
         self.solver
-            .restore_factor_state(&s.factored_matrix, s.factor_backoff)
+            .restore_factor_state(&s.factored_matrix, s.factor_state)
             .map_err(|e| Error::Parameter(format!("the checkpoint's solver state does not fit the scene: {e}")))?;
         // Derived: η(T, depth) of each particle, as the step before left it.
         self.set_particle_viscosity();

@@ -255,22 +255,28 @@ fn viscoelastic_compression_short_elastic_interval() {
 
 /// A pre-stressed elastic box in rigid rotation: over a full turn (142
 /// steps) the stress turns with the material, τ = (cos 2ωt, sin 2ωt), and its
-/// invariant stays constant. Measured: invariant constant to 1e-11 (the
-/// Cayley rotation is orthogonal; round-off over 142 steps); the components lag the exact angle by the Cayley rotation's phase
-/// error, 8.1e-3 rad after the turn.
+/// invariant stays constant. Measured: the components lag the exact angle
+/// by the Cayley rotation's phase error, 8.1e-3 rad after the turn; the
+/// invariant stays constant to 1.6e-11 with every matrix factorised
+/// (round-off over 142 steps: the Cayley rotation is orthogonal) and to
+/// 3.9e-11 with the drifting matrices solved by CG on the old factor (its
+/// tolerance, 1e-12 in the energy norm, leaves a strain rate of that order
+/// in the rigid rotation, which the elastic update turns into stress).
 #[test]
 fn stress_rotates_with_the_material() {
-    let (_, reports) = run("rotation.toml", &[]);
-    let mut j2: f64 = 0.0;
-    let mut comp: f64 = 0.0;
-    for r in &reports {
-        j2 = j2.max((r.probes[0] - 1.0).abs());
-        let (c, s) = ((2.0 * r.time).cos(), (2.0 * r.time).sin());
-        comp = comp.max((r.probes[1] - c).abs()).max((r.probes[2] - s).abs());
+    for (reuse, bound) in [("false", 3e-11), ("true", 1.2e-10)] {
+        let (_, reports) = run("rotation.toml", &[&format!("solver.reuse_factor={reuse}")]);
+        let mut j2: f64 = 0.0;
+        let mut comp: f64 = 0.0;
+        for r in &reports {
+            j2 = j2.max((r.probes[0] - 1.0).abs());
+            let (c, s) = ((2.0 * r.time).cos(), (2.0 * r.time).sin());
+            comp = comp.max((r.probes[1] - c).abs()).max((r.probes[2] - s).abs());
+        }
+        println!("reuse {reuse}: invariant drift {j2:.2e}, component error {comp:.2e}");
+        assert!(j2 < bound, "reuse {reuse}: invariant drift {j2}");
+        assert!(comp < 1.5e-2, "reuse {reuse}: component error {comp}");
     }
-    println!("invariant drift {j2:.2e}, component error {comp:.2e}");
-    assert!(j2 < 3e-11, "invariant drift {j2}");
-    assert!(comp < 1.5e-2, "component error {comp}");
 }
 
 /// The step sequences the visco-elastic tests run under: the Courant step
