@@ -168,10 +168,10 @@ impl Default for StokesSettings {
 /// same triangular solves plus one more pair per CG iteration. So CG wins
 /// while its iterations over one Stokes solve cost less than `F`. A pair
 /// of triangular solves reads the factor twice (`24 B` per entry) and runs
-/// at memory speed, a factorisation at the sparse flop rate; with this
-/// machine's 13 GB/s and about 10 GFLOP/s a CG iteration costs
-/// `nnz(L) · 24 B / 13 GB/s` against `F / 10 GFLOP/s`, so the budget is
-/// `F / (18.5 nnz(L))` iterations: 3 at 64², 6 at 128², 10 at 256²
+/// at memory speed, a factorisation at the sparse flop rate; measured here,
+/// a CG iteration costs between a fifth and a sixth of a factorisation at
+/// 64² and 128², so the budget is `F / (22 nnz(L))` iterations, below
+/// break-even: 3 at 64², 5 at 128², 8 at 256²
 /// ([`StokesSolver::reuse_budget`]). A solve that would go over it
 /// factorises there and then, and the factor serves the following solves.
 ///
@@ -203,10 +203,14 @@ impl Default for FactorReuse {
     }
 }
 
-/// Bytes a CG iteration's triangular solves read per factor entry over
-/// the flops of a factorisation's, at this machine's rates
-/// ([`FactorReuse`]): `24 B / 13 GB/s · 10 GFLOP/s`.
-const CG_FLOPS_PER_FACTOR_ENTRY: f64 = 18.5;
+/// A CG iteration's cost in factorisation flops per factor entry
+/// ([`FactorReuse`]). Measured on this machine: the factorisation runs at
+/// 9 GFLOP/s; a pair of triangular solves reads 24 B per entry at 17 GB/s
+/// at 64² (the factor fits the cache: 0.8 ms against 4.4 ms, break-even
+/// at 5.5 iterations) and at 8.3 GB/s at 128² (8 ms against 40 ms: 5).
+/// 22 keeps the budget below break-even at both, since a failed attempt
+/// wastes all of it: 3 at 64², 5 at 128², 8 at 256².
+const CG_FLOPS_PER_FACTOR_ENTRY: f64 = 22.0;
 
 /// Most changed matrices factorised without trying CG after failures.
 const MAX_BACKOFF: u32 = 63;
@@ -592,7 +596,7 @@ impl StokesSolver {
     }
 
     /// CG iterations worth one factorisation ([`FactorReuse`]):
-    /// `F / (18.5 nnz(L))`, at least 2.
+    /// `F / (22 nnz(L))`, at least 2.
     pub fn reuse_budget(&self) -> usize {
         let per_iteration = CG_FLOPS_PER_FACTOR_ENTRY * self.factor_nnz() as f64;
         ((self.factor_flops() / per_iteration) as usize).max(2)

@@ -535,22 +535,22 @@ impl Swarm {
         None
     }
 
-    /// Integration weights, element by element (module docs).
+    /// Integration weights, element by element (module docs), written in
+    /// place: each element's slice of the sorted swarm is its own.
     pub fn compute_weights(&mut self, mesh: &Mesh) {
-        let cell_start = &self.cell_start;
-        let xi = &self.xi;
-        let eta = &self.eta;
-        let per_element: Vec<Vec<f64>> = (0..mesh.n_elements())
-            .into_par_iter()
-            .map(|e| {
-                let r = cell_start[e]..cell_start[e + 1];
-                let (hx, hz) = mesh.element_size(e);
-                element_weights(&xi[r.clone()], &eta[r], hx * hz)
-            })
-            .collect();
-        for (e, w) in per_element.into_iter().enumerate() {
-            self.weight[self.cell_start[e]..self.cell_start[e + 1]].copy_from_slice(&w);
+        let mut slices: Vec<&mut [f64]> = Vec::with_capacity(mesh.n_elements());
+        let mut rest = &mut self.weight[..];
+        for e in 0..mesh.n_elements() {
+            let (head, tail) = rest.split_at_mut(self.cell_start[e + 1] - self.cell_start[e]);
+            slices.push(head);
+            rest = tail;
         }
+        let (cell_start, xi, eta) = (&self.cell_start, &self.xi, &self.eta);
+        slices.into_par_iter().enumerate().for_each(|(e, out)| {
+            let r = cell_start[e]..cell_start[e + 1];
+            let (hx, hz) = mesh.element_size(e);
+            element_weights_into(&xi[r.clone()], &eta[r], hx * hz, out);
+        });
     }
 
     /// Particle counts per element.
@@ -566,6 +566,44 @@ const ALL_QUADRANTS: u8 = 0b1111;
 #[inline]
 fn quadrant(xi: f64, eta: f64) -> u8 {
     1 << ((xi >= 0.0) as u8 + 2 * (eta >= 0.0) as u8)
+}
+
+/// [`element_weights`] into `out`, with the common case done without
+/// allocating: the one-shot correction `w⁰(λ₀ + λ₁ξ + λ₂η)`, its 3 × 3
+/// system `Σ_p w⁰ φ_p φ_pᵀ λ = (|Ω_e|, 0, 0)` (`φ = (1, ξ, η)`) solved by
+/// cofactors (`λ = |Ω_e| S⁻¹ e₁`, the first column of the inverse), is
+/// kept when every weight is non-negative; otherwise (a weight below the
+/// floor, a degenerate layout) the general routine decides.
+pub fn element_weights_into(xi: &[f64], eta: &[f64], area: f64, out: &mut [f64]) {
+    let n = xi.len();
+    if n >= 3 {
+        let w0 = area / n as f64;
+        let (mut a, mut b, mut aa, mut ab, mut bb) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (&x, &y) in xi.iter().zip(eta) {
+            a += x;
+            b += y;
+            aa += x * x;
+            ab += x * y;
+            bb += y * y;
+        }
+        let (s00, s01, s02, s11, s12, s22) = (w0 * n as f64, w0 * a, w0 * b, w0 * aa, w0 * ab, w0 * bb);
+        let c0 = s11 * s22 - s12 * s12;
+        let c1 = s02 * s12 - s01 * s22;
+        let c2 = s01 * s12 - s02 * s11;
+        let det = s00 * c0 + s01 * c1 + s02 * c2;
+        let l = [area * c0 / det, area * c1 / det, area * c2 / det];
+        if det > 0.0 && l.iter().all(|v| v.is_finite()) {
+            let mut ok = true;
+            for ((w, &x), &y) in out.iter_mut().zip(xi).zip(eta) {
+                *w = w0 * (l[0] + l[1] * x + l[2] * y);
+                ok &= *w >= 0.0;
+            }
+            if ok {
+                return;
+            }
+        }
+    }
+    out.copy_from_slice(&element_weights(xi, eta, area));
 }
 
 /// Weights of one element's particles (module docs): uniform weights
@@ -713,6 +751,31 @@ mod tests {
         let w = element_weights(&xi, &eta, 4.0);
         assert!(w.iter().all(|&v| v >= 0.0));
         assert!((w.iter().sum::<f64>() - 4.0).abs() < 1e-13);
+    }
+
+    /// The allocation-free path gives the general routine's weights: on
+    /// a feasible layout (its one-shot correction), and on the clustered
+    /// ones above where it hands over (active set, scaled-back correction)
+    /// and a collinear one (degenerate system).
+    #[test]
+    fn weights_in_place_match_the_general_routine() {
+        let layouts: [(&[f64], &[f64]); 4] = [
+            (&[-0.9, -0.2, 0.4, 0.8, 0.1, -0.5], &[-0.7, 0.6, -0.3, 0.9, 0.0, -0.1]),
+            (
+                &[-0.9, -0.85, -0.8, 0.95, 0.9, -0.7],
+                &[-0.9, 0.9, 0.85, 0.1, -0.2, -0.8],
+            ),
+            (&[0.9, 0.95, 0.92, 0.97, -0.95], &[0.9, 0.93, 0.97, 0.91, 0.95]),
+            (&[-0.5, 0.0, 0.5, 0.9], &[-0.5, 0.0, 0.5, 0.9]),
+        ];
+        for (xi, eta) in layouts {
+            let general = element_weights(xi, eta, 3.0);
+            let mut fast = vec![0.0; xi.len()];
+            element_weights_into(xi, eta, 3.0, &mut fast);
+            for (a, b) in fast.iter().zip(&general) {
+                assert!((a - b).abs() < 1e-13, "{fast:?} against {general:?}");
+            }
+        }
     }
 
     #[test]

@@ -257,9 +257,9 @@ fn viscoelastic_compression_short_elastic_interval() {
 /// steps) the stress turns with the material, τ = (cos 2ωt, sin 2ωt), and its
 /// invariant stays constant. Measured: the components lag the exact angle
 /// by the Cayley rotation's phase error, 8.1e-3 rad after the turn; the
-/// invariant stays constant to 1.6e-11 with every matrix factorised
+/// invariant stays constant to 1.2e-11 with every matrix factorised
 /// (round-off over 142 steps: the Cayley rotation is orthogonal) and to
-/// 3.9e-11 with the drifting matrices solved by CG on the old factor (its
+/// 6.4e-11 with the drifting matrices solved by CG on the old factor (its
 /// tolerance, 1e-12 in the energy norm, leaves a strain rate of that order
 /// in the rigid rotation, which the elastic update turns into stress).
 #[test]
