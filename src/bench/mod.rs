@@ -55,8 +55,7 @@ pub struct BenchRow {
     pub solve_floor_s: f64,
     /// The step's floor: the particle passes' bytes plus the solve's floor.
     pub floor_s: f64,
-    /// Peak resident memory of the process after this resolution (bytes;
-    /// the resolutions run in increasing size, so it is this one's peak).
+    /// Peak resident memory of the process while this resolution ran (bytes).
     pub peak_memory: Option<u64>,
     /// Max relative error of the first analytic probe over the timed steps.
     pub error: Option<f64>,
@@ -110,6 +109,7 @@ pub fn time_resolution(
         format!("particles.per_cell={per_cell}"),
     ];
     let s = Scene::from_text(&scene.path, &scene.text, &over)?;
+    reset_peak_memory();
     let mut model = Model::new(s.spec)?;
     let mut samples: Vec<StageTimes> = Vec::new();
     let mut error: Option<f64> = None;
@@ -151,6 +151,14 @@ pub fn time_resolution(
         peak_memory: peak_resident_memory(),
         error,
     })
+}
+
+/// Resets the process's peak resident memory to its present one (Linux:
+/// `5` into `/proc/self/clear_refs`), so that each resolution's peak is its
+/// own and not the bandwidth test's 512 MiB or a smaller mesh's; where that
+/// is not possible the peak stays the process's.
+fn reset_peak_memory() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
 /// The process's peak resident memory (`VmHWM` of `/proc/self/status`;
@@ -212,9 +220,9 @@ pub fn run_bench(
         "Scene: {title} — {per_cell} particles per cell; median of the timed steps after the warm-up ones \
          (15 after 3; 4 after 2 from 512² up).\n\
          Machine: {threads} threads, copy bandwidth {bandwidth:.2} GB/s, dense Cholesky {flops:.2} GFLOP/s.\n\
-         Solve = assembly + factorisation + solve; its floor is the step's factorisations at the dense rate \
-         plus its triangular solves' bytes at the copy bandwidth.\n\n\
-         | elements | particles | equations | nnz(L) | MFLOP | factorisations | triangular solves{stage_columns} | **total ms** | solve ms | solve floor ms | × solve floor | floor ms | × floor | peak MiB | max rel. error |\n\
+         A+F+S = assembly + factorisation + solve; its floor is the step's factorisations at the dense rate \
+         plus its triangular solves' bytes at the copy bandwidth. Peak: resident memory while the resolution ran.\n\n\
+         | elements | particles | equations | nnz(L) | MFLOP | factorisations | triangular solves{stage_columns} | **total ms** | A+F+S ms | A+F+S floor ms | × A+F+S floor | floor ms | × floor | peak MiB | max rel. error |\n\
          |---|---|---|---|---|---|---|{dashes}---|---|---|---|---|---|---|---|\n",
         title = scene.title,
         threads = rayon::current_num_threads(),
