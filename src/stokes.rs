@@ -1088,7 +1088,7 @@ impl StokesSolver {
             k += 1;
             self.multiply(&cg.p, &mut cg.q);
             let pq = dot(&cg.p, &cg.q);
-            if !(pq > 0.0) {
+            if pq.is_nan() || pq <= 0.0 {
                 break; // not positive definite along p: let the factorisation judge
             }
             let alpha = rz / pq;
