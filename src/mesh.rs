@@ -406,15 +406,20 @@ fn interval(v: &[f64], x: f64) -> usize {
 mod tests {
     use super::*;
 
-    #[test]
-    fn locate_and_back() {
-        let m = Mesh::from_relative(
+    /// A 3 × 2 mesh of unequal elements on [0, 2] × [−1, 1].
+    fn unequal_mesh() -> Mesh {
+        Mesh::from_relative(
             vec![0.0, 0.1, 0.5, 1.0],
             vec![0.0, 0.3, 1.0],
             [0.0, 2.0],
             [-1.0, 1.0],
             false,
-        );
+        )
+    }
+
+    #[test]
+    fn locate_and_back() {
+        let m = unequal_mesh();
         for &(x, z) in &[(0.05, -0.9), (1.9, 0.99), (0.2, -0.4), (2.0, 1.0), (0.0, -1.0)] {
             let loc = m.locate(x, z).unwrap();
             let (gx, gz) = m.global_position(loc.element, loc.xi, loc.eta);
@@ -427,13 +432,7 @@ mod tests {
     /// coefficients must be the closed form everywhere, on unequal elements.
     #[test]
     fn element_gradients_of_a_bilinear_field_are_exact() {
-        let m = Mesh::from_relative(
-            vec![0.0, 0.1, 0.5, 1.0],
-            vec![0.0, 0.3, 1.0],
-            [0.0, 2.0],
-            [-1.0, 1.0],
-            false,
-        );
+        let m = unequal_mesh();
         // v_x = 1 + 2x − 3z + 0.5xz, v_z = −2 + x + 4z − 1.5xz.
         let field: Vec<f64> = (0..m.n_nodes())
             .flat_map(|n| {
