@@ -26,7 +26,7 @@
 //!                                  (s, value) along a line, each logged step
 //!   profiles/<name>/analytic       LineStrips2D: the same of the analytic curve, where present
 //!   solver/nonlinear/{iterations,residual,velocity_change,yielding}
-//!   solver/stokes/{pressure_iterations,divergence_residual}
+//!   solver/stokes/{pressure_iterations,divergence_residual,factorisations,cg_iterations}
 //!   solver/times                   Scalars, one series per stage (ms), in step order: the names
 //!                                  of `timing::Stage` (particle_pass … population), then total
 //!   solver/step/{dt,max_speed,particles,added,removed}
@@ -467,6 +467,8 @@ impl Recorder {
         self.scalar("solver/nonlinear/yielding", n.yielding as f64)?;
         self.scalar("solver/stokes/pressure_iterations", r.stokes.pressure_iterations as f64)?;
         self.scalar("solver/stokes/divergence_residual", r.stokes.divergence_residual)?;
+        self.scalar("solver/stokes/factorisations", r.linear.factorisations as f64)?;
+        self.scalar("solver/stokes/cg_iterations", r.linear.cg_iterations as f64)?;
         let t = &r.times;
         // One entity with a series per phase: one chunk a step instead of eight.
         let ms: Vec<f64> = t.iter().map(|(_, s)| 1e3 * s).chain([1e3 * t.total]).collect();

@@ -220,6 +220,8 @@ fn record_holds_entities_steps_and_the_csv_probe_values() {
         "/probes/p_sample/value",
         "/solver/nonlinear/iterations",
         "/solver/stokes/pressure_iterations",
+        "/solver/stokes/factorisations",
+        "/solver/stokes/cg_iterations",
         "/solver/times",
         "/solver/step/dt",
     ] {
