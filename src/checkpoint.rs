@@ -341,18 +341,27 @@ impl Checkpoint {
         };
         let meta_text =
             std::str::from_utf8(meta_text).map_err(|_| refuse("damaged checkpoint: meta.toml is not text".into()))?;
+        // The format and version first: a file of another format says so,
+        // rather than failing on a field its format did not have.
+        #[derive(Deserialize)]
+        struct Header {
+            format: u32,
+            version: String,
+        }
+        if let Ok(h) = toml::from_str::<Header>(meta_text)
+            && (h.format != FORMAT || h.version != VERSION)
+        {
+            return Err(refuse(format!(
+                "written by vepic {} (checkpoint format {}); this is vepic {VERSION} (format {FORMAT}), which resumes only its own checkpoints",
+                h.version, h.format
+            )));
+        }
         let meta: Meta = toml::from_str(meta_text).map_err(|e| {
             refuse(format!(
                 "not a vepic checkpoint, or a damaged one: meta.toml: {}",
                 e.message()
             ))
         })?;
-        if meta.format != FORMAT || meta.version != VERSION {
-            return Err(refuse(format!(
-                "written by vepic {} (checkpoint format {}); this is vepic {VERSION} (format {FORMAT}), which resumes only its own checkpoints",
-                meta.version, meta.format
-            )));
-        }
         let opt = |name: &str| -> Result<Option<&[u8]>> { Ok(entries.get(&format!("{name}.npy")).map(Vec::as_slice)) };
         let need = |name: &str| -> Result<&[u8]> {
             opt(name)?.ok_or_else(|| refuse(format!("not a vepic checkpoint, or a damaged one: it has no `{name}`")))

@@ -205,6 +205,15 @@ fn checkpoint_bad_files_are_refused() {
     let err = refused(resume(&other, &[]), "version");
     assert!(err.contains("0.0.1-elsewhere"), "{err}");
 
+    // A checkpoint of the format before this one (without the solver's
+    // factor state) is refused for its format, not as damaged.
+    let mut ck = Checkpoint::read(&good).unwrap();
+    ck.meta.format = 1;
+    let old = dir.join("format-1.npz");
+    ck.write(&old).unwrap();
+    let err = refused(resume(&old, &[]), "format");
+    assert!(err.contains("checkpoint format 1"), "{err}");
+
     let missing = dir.join("missing.npz");
     refused(resume(&missing, &[]), "missing");
 }
