@@ -42,8 +42,11 @@
 //! the iteration's contraction the same across viscosity contrasts.
 //!
 //! The sparsity pattern and the symbolic factorisation are computed once per
-//! mesh topology and boundary-condition set ([`StokesSolver::new`]); each
-//! solve refactorises numerically into the same buffers.
+//! mesh topology and boundary-condition set ([`StokesSolver::new`]). A solve
+//! whose matrix is the factorised one reuses the factor; a changed matrix
+//! is solved by conjugate gradients preconditioned with the old factor
+//! while that costs less than a factorisation, and refactorised
+//! numerically into the same buffers otherwise ([`FactorReuse`]).
 
 use std::time::Instant;
 
@@ -595,7 +598,7 @@ impl StokesSolver {
         Ok(solver)
     }
 
-    /// CG iterations worth one factorisation ([`FactorReuse`]):
+    /// CG iterations one Stokes solve may spend, less than a factorisation costs ([`FactorReuse`]):
     /// `F / (22 nnz(L))`, at least 2.
     pub fn reuse_budget(&self) -> usize {
         let per_iteration = CG_FLOPS_PER_FACTOR_ENTRY * self.factor_nnz() as f64;
