@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use crate::common::scene_path;
+use crate::common::{scene_path, terminate_after_three_steps};
 use vepic::checkpoint::{Checkpoint, file_name};
 
 fn vepic() -> Command {
@@ -342,17 +342,7 @@ fn checkpoint_sigterm_writes_the_last_step() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = std::time::Instant::now();
-    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 4 {
-        assert!(t0.elapsed().as_secs() < 60, "the run took no steps");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended by itself");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    let kill = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    terminate_after_three_steps(&mut child, &csv);
     assert_eq!(child.wait().unwrap().code(), Some(130));
     let last = rows(&csv).1.len() as u64;
     let ck = dir.join(file_name(last));

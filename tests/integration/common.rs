@@ -20,6 +20,23 @@ pub const CLOSING_BOX: [&str; 10] = [
     "time.courant=100",
 ];
 
+/// Waits until the run `child` has written three steps to `csv` (the header
+/// and three rows; within 60 s, and without ending by itself), then asks it
+/// to stop with SIGTERM.
+pub fn terminate_after_three_steps(child: &mut std::process::Child, csv: &Path) {
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(csv).map_or(0, |t| t.lines().count()) < 4 {
+        assert!(t0.elapsed().as_secs() < 60, "the run took no steps");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended by itself");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+}
+
 pub fn scene_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name)
 }

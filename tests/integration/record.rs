@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::scene_path;
+use crate::common::{scene_path, terminate_after_three_steps};
 
 fn vepic() -> Command {
     Command::new(env!("CARGO_BIN_EXE_vepic"))
@@ -314,17 +314,7 @@ fn sigterm_stops_after_a_step_and_keeps_every_step() {
         .unwrap();
     // The CSV row of a step is written just before its recording: wait for
     // a few steps, then ask the run to stop.
-    let t0 = Instant::now();
-    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 4 {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the run took no steps");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended by itself");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let kill = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    terminate_after_three_steps(&mut child, &csv);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{err}");

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::common::scene_path;
+use crate::common::{scene_path, terminate_after_three_steps};
 
 fn vepic() -> Command {
     Command::new(env!("CARGO_BIN_EXE_vepic"))
@@ -326,17 +326,7 @@ fn vtk_sigterm_writes_the_last_step() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let t0 = std::time::Instant::now();
-    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 4 {
-        assert!(t0.elapsed().as_secs() < 60, "the run took no steps");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended by itself");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    let kill = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
+    terminate_after_three_steps(&mut child, &csv);
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(130), "{}", String::from_utf8_lossy(&out.stderr));
     let (header, rows) = read_csv(&csv);
