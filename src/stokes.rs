@@ -239,10 +239,6 @@ pub struct StokesStats {
     pub assembly_s: f64,
     pub factorisation_s: f64,
     pub solve_s: f64,
-    /// The matrix was factorised (false: the previous factor was reused,
-    /// directly when the matrix was the same bit for bit, as a
-    /// preconditioner otherwise).
-    pub factorised: bool,
     /// Conjugate-gradient iterations with the old factor ([`FactorReuse`];
     /// 0: every velocity solve was direct).
     pub cg_iterations: usize,
@@ -392,8 +388,6 @@ pub struct StokesSolver {
 /// the difference of two readings, [`SolverWork::since`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SolverWork {
-    /// Stokes solves (each with its pressure iterations).
-    pub solves: u64,
     /// Numeric factorisations.
     pub factorisations: u64,
     /// Conjugate-gradient iterations with an old factor ([`FactorReuse`]).
@@ -407,7 +401,6 @@ impl SolverWork {
     /// The work done between `earlier` and this reading.
     pub fn since(self, earlier: SolverWork) -> SolverWork {
         SolverWork {
-            solves: self.solves - earlier.solves,
             factorisations: self.factorisations - earlier.factorisations,
             cg_iterations: self.cg_iterations - earlier.cg_iterations,
             triangular_solves: self.triangular_solves - earlier.triangular_solves,
@@ -632,9 +625,10 @@ impl StokesSolver {
                 )));
             }
             self.values.copy_from_slice(matrix);
-            let mut stats = StokesStats::default();
-            self.factorise(&mut stats)?;
-            self.work = SolverWork::default();
+            // Not work of the run's steps: the counters stay as they were.
+            let work = self.work;
+            self.factorise(&mut StokesStats::default())?;
+            self.work = work;
         }
         self.skip_reuse = state.skip_reuse;
         self.failures = state.failures;
@@ -802,13 +796,8 @@ impl StokesSolver {
     ) -> f64 {
         let mut rhs = Vec::new();
         self.pressure_rhs(mesh, coeffs, asm, &solution.pressure, &mut rhs);
-        // The free components of the solution.
         let mut x = vec![0.0; self.n_equations];
-        for (g, &q) in self.equation.iter().enumerate() {
-            if q != SKIP {
-                x[q as usize] = solution.velocity[g];
-            }
-        }
+        self.free_components(&solution.velocity, &mut x);
         let mut y = vec![0.0; self.n_equations];
         self.multiply(&x, &mut y);
         let num: f64 = y.iter().zip(&rhs).map(|(a, b)| (a - b) * (a - b)).sum();
@@ -870,11 +859,9 @@ impl StokesSolver {
         let mut stats = StokesStats::default();
         let Assembled { kappa, keep, .. } = asm;
 
-        // Numeric factorisation into the buffers of the symbolic analysis,
-        // unless the matrix is the one already factorised.
         // The matrix the factor is of: the same bit for bit (reused
         // directly), a nearby one (reused as CG's preconditioner,
-        // [`FactorReuse`]), or none.
+        // [`FactorReuse`]), or none (factorised now).
         let reuse = self.settings.reuse;
         let exact = self.factored_values == self.values;
         let mut preconditioned = !exact && reuse.enabled && self.skip_reuse == 0 && !self.factored_values.is_empty();
@@ -982,7 +969,6 @@ impl StokesSolver {
         } else if stats.cg_iterations > 0 {
             self.failures = 0;
         }
-        self.work.solves += 1;
         self.work.cg_iterations += stats.cg_iterations as u64;
         Ok(stats)
     }
@@ -1007,7 +993,6 @@ impl StokesSolver {
             .map_err(|_| StokesError::NotPositiveDefinite)?;
         self.factored_values.clone_from(&self.values);
         self.work.factorisations += 1;
-        stats.factorised = true;
         stats.factorisation_s += t.elapsed().as_secs_f64();
         Ok(())
     }
@@ -1045,11 +1030,7 @@ impl StokesSolver {
         for v in [&mut cg.x, &mut cg.r, &mut cg.z, &mut cg.p, &mut cg.q] {
             v.resize(n, 0.0);
         }
-        for (g, &q) in self.equation.iter().enumerate() {
-            if q != SKIP {
-                cg.x[q as usize] = start[g];
-            }
-        }
+        self.free_components(start, &mut cg.x);
         // r = b − K x, z = K₀⁻¹ r, p = z.
         self.multiply(&cg.x, &mut cg.q);
         for ((r, &bi), &kx) in cg.r.iter_mut().zip(b).zip(&cg.q) {
@@ -1117,6 +1098,16 @@ impl StokesSolver {
         match result {
             Some(iterations) => (iterations, true),
             None => (k, false),
+        }
+    }
+
+    /// The free components of a nodal field, in equation order (the
+    /// inverse of [`StokesSolver::scatter_velocity`] on them).
+    fn free_components(&self, velocity: &[f64], x: &mut [f64]) {
+        for (g, &q) in self.equation.iter().enumerate() {
+            if q != SKIP {
+                x[q as usize] = velocity[g];
+            }
         }
     }
 

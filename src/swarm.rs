@@ -372,17 +372,6 @@ impl Swarm {
         self.xi = gather(&self.xi, &source);
         self.eta = gather(&self.eta, &source);
         self.element = gather(&self.element, &source);
-        // Each added particle's height above its source (for the reference height).
-        let mut rise = Vec::with_capacity(added.len());
-        for &(pos, e, particle) in &added {
-            rise.push(particle.z - self.z[pos]);
-            self.x[pos] = particle.x;
-            self.z[pos] = particle.z;
-            self.xi[pos] = particle.xi;
-            self.eta[pos] = particle.eta;
-            // In the element it was made for (its source may lie in a neighbour).
-            self.element[pos] = e;
-        }
         self.material = gather(&self.material, &source);
         self.weight = gather(&self.weight, &source);
         for c in self.history.columns_mut() {
@@ -390,11 +379,20 @@ impl Swarm {
                 *c = gather(c, &source);
             }
         }
-        // The source's displacement, not its reference height: z₀ = z₀,src + (z − z_src).
-        if self.history.has_reference_height() {
-            for (&(pos, ..), dz) in added.iter().zip(rise) {
-                self.history.reference_z[pos] += dz;
+        // Each added particle copied its source; its own place and location:
+        let reference = self.history.has_reference_height();
+        for &(pos, e, particle) in &added {
+            if reference {
+                // The source's displacement, not its reference height:
+                // z₀ = z₀,src + (z − z_src) (`self.z[pos]` is still z_src).
+                self.history.reference_z[pos] += particle.z - self.z[pos];
             }
+            self.x[pos] = particle.x;
+            self.z[pos] = particle.z;
+            self.xi[pos] = particle.xi;
+            self.eta[pos] = particle.eta;
+            // In the element it was made for (its source may lie in a neighbour).
+            self.element[pos] = e;
         }
         // No relocation: a new particle is made at known local coordinates
         // in its element, so the layout is sorted and located as built.

@@ -32,6 +32,7 @@ use crate::error::{Error, Result};
 impl Model {
     /// The state a checkpoint stores (module docs).
     pub fn checkpoint_state(&self) -> ModelState {
+        let (factored_matrix, factor_state) = self.solver.factor_state();
         ModelState {
             xs: self.mesh.xs.clone(),
             zs: self.mesh.zs.clone(),
@@ -50,8 +51,8 @@ impl Model {
             steady_steps: self.steady_steps,
             steady_last: self.steady_last.clone(),
             rate_reference: self.solver.rate_reference(),
-            factored_matrix: self.solver.factor_state().0.to_vec(),
-            factor_state: self.solver.factor_state().1,
+            factored_matrix: factored_matrix.to_vec(),
+            factor_state,
         }
     }
 
