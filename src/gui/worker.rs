@@ -212,7 +212,7 @@ impl Worker {
     /// built is an error for the caller) and starts the thread.
     pub fn spawn(scene: Scene, colouring: Colouring, recorder: Option<RecorderFactory>) -> anyhow::Result<Worker> {
         let mut model = Model::new(scene.spec.clone()).with_context(|| format!("building {}", scene.path.display()))?;
-        track_reference_height(&mut model).context("starting the particles' reference heights")?;
+        model.track_reference_height();
         // The scene's own opening field first; a remembered field this scene
         // lacks (plastic strain without a yield law) falls back.
         let colouring = scene.opening_colour.map_or(colouring, Colouring::new);
@@ -641,9 +641,7 @@ impl State {
         self.message = None;
         // The displacement the view exaggerates is counted from here (a
         // checkpoint's particles, from the step it was saved at).
-        if let Err(e) = track_reference_height(&mut self.model) {
-            self.message = Some(format!("the particles' displacement cannot be exaggerated: {e}"));
-        }
+        self.model.track_reference_height();
         self.warning = None;
         if !self.colouring.field.available(&self.model) {
             self.colouring = Colouring::new(ColourField::SqrtJ2);
@@ -881,17 +879,4 @@ fn vertical_strain(z: &[f64], z0: &[f64]) -> f64 {
     }
     let s = cov / var;
     if s.is_finite() { s } else { 0.0 }
-}
-
-/// Starts the particles' reference heights on a model that lacks them (the
-/// window's vertical exaggeration draws the displacement from them). The
-/// model lets nothing outside it change its swarm, so this goes through its
-/// state as a rewind does: the same state back, with the column added.
-fn track_reference_height(model: &mut Model) -> crate::Result<()> {
-    if model.swarm().history.has_reference_height() {
-        return Ok(());
-    }
-    let mut state = model.checkpoint_state();
-    state.swarm.enable_reference_height();
-    model.restore_state(state)
 }

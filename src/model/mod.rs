@@ -743,6 +743,12 @@ impl Model {
     pub fn swarm(&self) -> &Swarm {
         &self.swarm
     }
+    /// Starts the particles' reference heights (`History::reference_z`:
+    /// the window's vertical exaggeration draws the displacement from
+    /// them) at their present heights, where they are not kept already.
+    pub fn track_reference_height(&mut self) {
+        self.swarm.enable_reference_height();
+    }
     pub fn materials(&self) -> &[Material] {
         &self.materials
     }
