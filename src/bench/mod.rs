@@ -148,7 +148,7 @@ pub fn time_resolution(
         triangular_solves,
         solve_floor_s,
         floor_s,
-        peak_memory: peak_resident_memory(),
+        peak_memory: sweep::proc_status_bytes("VmHWM:"),
         error,
     })
 }
@@ -159,15 +159,6 @@ pub fn time_resolution(
 /// is not possible the peak stays the process's.
 fn reset_peak_memory() {
     let _ = std::fs::write("/proc/self/clear_refs", "5");
-}
-
-/// The process's peak resident memory (`VmHWM` of `/proc/self/status`;
-/// None where there is no such file).
-fn peak_resident_memory() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
 }
 
 /// Timed steps and warm-up steps at `n²` elements: fewer where one step
