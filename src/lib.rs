@@ -37,6 +37,7 @@ pub mod stability;
 pub mod stokes;
 pub mod swarm;
 pub mod thermal;
+pub mod threads;
 pub mod timing;
 
 pub use error::{Error, Result};

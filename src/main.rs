@@ -237,6 +237,20 @@ fn install_signal_handler() {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Headless commands step their models on this thread: as one of
+    // rayon's workers it runs its share of each parallel pass instead of
+    // sleeping through it (`vepic::threads`). The window steps on its own
+    // thread and keeps the default pool here (no command opens the window
+    // where there is a display).
+    #[cfg(feature = "gui")]
+    let windowed = matches!(cli.command, None | Some(Command::Gui { .. }));
+    #[cfg(not(feature = "gui"))]
+    let windowed = false;
+    if !windowed {
+        // Nothing has used rayon yet, so this cannot find a pool already
+        // built; if it ever did, that pool serves as before.
+        let _ = vepic::threads::join_global_pool();
+    }
     let result = match cli.command {
         None => run_default(),
         #[cfg(feature = "gui")]

@@ -256,7 +256,13 @@ impl Worker {
         let sh = shared.clone();
         let handle = std::thread::Builder::new()
             .name("vepic-stepper".into())
-            .spawn(move || state.run(&rx, &sh))
+            .spawn(move || {
+                // The stepper runs its share of each parallel pass
+                // (`vepic::threads`); without its own pool it would wait on
+                // the global one, as before.
+                let _pool = crate::threads::stepping_pool();
+                state.run(&rx, &sh)
+            })
             .context("starting the stepper thread")?;
         Ok(Worker {
             tx,
