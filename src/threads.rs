@@ -51,7 +51,7 @@ mod tests {
             let pool = stepping_pool().expect("pool");
             assert_eq!(rayon::current_thread_index(), Some(0));
             let sum: u64 = (0..10_000u64).into_par_iter().map(|i| i * i).sum();
-            assert_eq!(sum, (0..10_000u64).map(|i| i * i).sum());
+            assert_eq!(sum, (0..10_000u64).map(|i| i * i).sum::<u64>());
             assert_eq!(rayon::current_num_threads(), pool.current_num_threads());
         })
         .join()
