@@ -63,6 +63,9 @@ use rayon::prelude::*;
 
 use crate::mesh::{LOCAL_NODES, Mesh};
 
+mod substitution;
+use substitution::Substitution;
+
 /// Per-node, per-component velocity constraints: `Some(value)` fixes the component.
 #[derive(Clone, Debug)]
 pub struct VelocityConstraints {
@@ -381,6 +384,8 @@ pub struct StokesSolver {
     energy_reference: f64,
     /// Work buffers of the conjugate gradients.
     cg: CgBuffers,
+    /// The parallel substitution with the supernodal factor ([`substitution`]).
+    substitution: Option<Substitution>,
     work: SolverWork,
 }
 
@@ -565,6 +570,7 @@ impl StokesSolver {
         ]);
         let workspace = MemBuffer::try_new(req).map_err(|_| StokesError::OutOfMemory)?;
         let l_values = vec![0.0; symbolic.len_val()];
+        let substitution = Substitution::new(&symbolic);
         let mut solver = StokesSolver {
             equation,
             n_equations,
@@ -585,6 +591,7 @@ impl StokesSolver {
             reuse_budget: 0,
             energy_reference: 0.0,
             cg: CgBuffers::default(),
+            substitution,
             work: SolverWork::default(),
         };
         solver.reuse_budget = solver.reuse_budget();
@@ -997,9 +1004,14 @@ impl StokesSolver {
         Ok(())
     }
 
-    /// `v ← K₀⁻¹ v` with the factor.
+    /// `v ← K₀⁻¹ v` with the factor: the two-part substitution
+    /// ([`substitution`]), or faer's solve for a simplicial factor.
     fn solve_with_factor(&mut self, v: &mut [f64]) {
         self.work.triangular_solves += 1;
+        if let Some(sub) = &mut self.substitution {
+            sub.solve_in_place(&self.symbolic, &self.l_values, v);
+            return;
+        }
         let llt = LltRef::new(&self.symbolic, &self.l_values);
         let stack = MemStack::new(&mut self.workspace);
         let mat = MatMut::from_column_major_slice_mut(v, self.n_equations, 1);
@@ -1377,6 +1389,123 @@ mod tests {
                 "{i}: {} {}",
                 k[i],
                 direct[i]
+            );
+        }
+    }
+
+    /// A solver for an `nx × nz` box (free slip, or periodic in x with a
+    /// fixed base and top), its matrix assembled from a viscosity that
+    /// varies by `contrast` between elements, and factorised.
+    fn factorised_box(nx: usize, nz: usize, periodic: bool, contrast: f64) -> StokesSolver {
+        let mesh = Mesh::uniform(nx, nz, [0.0, 2.0], [0.0, 1.0], periodic);
+        let mut constraints = VelocityConstraints::free(&mesh);
+        for j in 0..=nz {
+            for i in 0..=nx {
+                let node = mesh.node(i, j);
+                if !periodic && (i == 0 || i == nx) {
+                    constraints.fixed[2 * node] = Some(0.0);
+                }
+                if j == 0 || j == nz {
+                    constraints.fixed[2 * node + 1] = Some(0.0);
+                    if periodic && j == 0 {
+                        constraints.fixed[2 * node] = Some(0.0);
+                    }
+                }
+            }
+        }
+        let mut coeffs = ElementCoefficients::zeros(mesh.n_elements());
+        for e in 0..mesh.n_elements() {
+            let (hx, hz) = mesh.element_size(e);
+            let eta = contrast.powf(((e * 7919) % 101) as f64 / 100.0);
+            add_viscosity_moments(&mut coeffs.viscosity_moments[e], hx * hz * eta, 0.2, -0.1);
+        }
+        let mut solver = StokesSolver::new(&mesh, &constraints).expect("solver");
+        solver.assemble(&mesh, &constraints, &coeffs);
+        solver.factorise(&mut StokesStats::default()).expect("factor");
+        solver
+    }
+
+    /// The two-part substitution solves the factorised system: its result
+    /// equals faer's sequential solve to round-off, on grids whose tree it
+    /// splits (free slip, periodic, a long box) and on one too small to.
+    #[test]
+    fn substitution_matches_faer_solve() {
+        for (nx, nz, periodic, contrast) in [
+            (2, 1, false, 1.0),
+            (8, 6, false, 1e3),
+            (40, 24, false, 1e6),
+            (32, 8, true, 1e2),
+            (96, 12, false, 1.0),
+        ] {
+            let mut solver = factorised_box(nx, nz, periodic, contrast);
+            let split = solver.substitution.as_ref().expect("supernodal").is_split();
+            if nx * nz >= 64 {
+                assert!(split, "{nx}×{nz}: the tree was not split");
+            }
+            let m = solver.n_equations;
+            let b: Vec<f64> = (0..m).map(|i| ((i * 37) % 101) as f64 / 101.0 - 0.3).collect();
+            let mut ours = b.clone();
+            solver.solve_with_factor(&mut ours);
+            let mut theirs = b.clone();
+            let llt = LltRef::new(&solver.symbolic, &solver.l_values);
+            let stack = MemStack::new(&mut solver.workspace);
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut theirs, m, 1),
+                Par::Seq,
+                stack,
+            );
+            let scale = theirs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            let diff = ours.iter().zip(&theirs).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+            // measured: at most 2.3e-16 of the largest component (at 40 × 24, contrast 1e6)
+            assert!(diff <= 1e-14 * scale, "{nx}×{nz}: {diff:e} of {scale:e}");
+        }
+    }
+
+    /// Times the substitution against faer's solve:
+    /// `cargo test --release --lib substitution_timing -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn substitution_timing() {
+        rayon::ThreadPoolBuilder::new().build_global().ok();
+        let pool = crate::threads::stepping_pool().expect("pool");
+        for n in [32, 64, 128, 256] {
+            let mut solver = factorised_box(n, n, false, 1.0);
+            let m = solver.n_equations;
+            let mut v: Vec<f64> = (0..m).map(|i| (i % 7) as f64).collect();
+            let reps = if n >= 256 { 10 } else { 40 };
+            // best of alternating rounds: two threads, one thread, faer
+            let mut best = [f64::MAX; 3];
+            for _ in 0..5 {
+                for (k, threshold) in [0, usize::MAX].into_iter().enumerate() {
+                    solver.substitution.as_mut().expect("supernodal").parallel_entries = threshold;
+                    let t = Instant::now();
+                    for _ in 0..reps {
+                        solver.solve_with_factor(&mut v);
+                    }
+                    best[k] = best[k].min(t.elapsed().as_secs_f64() / reps as f64);
+                }
+                let t = Instant::now();
+                for _ in 0..reps {
+                    let llt = LltRef::new(&solver.symbolic, &solver.l_values);
+                    let stack = MemStack::new(&mut solver.workspace);
+                    llt.solve_in_place_with_conj(
+                        Conj::No,
+                        MatMut::from_column_major_slice_mut(&mut v, m, 1),
+                        Par::Seq,
+                        stack,
+                    );
+                }
+                best[2] = best[2].min(t.elapsed().as_secs_f64() / reps as f64);
+            }
+            let bytes = 2.0 * 8.0 * solver.factor_nnz() as f64;
+            let rate = |t: f64| format!("{:.3} ms ({:.1} GB/s)", t * 1e3, bytes / t / 1e9);
+            println!(
+                "{n}²: two threads {}, one thread {}, faer {}; {} threads in the pool",
+                rate(best[0]),
+                rate(best[1]),
+                rate(best[2]),
+                pool.current_num_threads()
             );
         }
     }

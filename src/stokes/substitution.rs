@@ -1,0 +1,376 @@
+//! Forward and back substitution with faer's supernodal Cholesky factor for
+//! one right-hand side, the two halves of the elimination tree in parallel.
+//!
+//! # Why not faer's own solve
+//!
+//! A substitution reads every entry of `L` once and does two flops with
+//! it: its floor is the factor's bytes at memory bandwidth, and one core
+//! does not reach it. faer's `solve_in_place_with_conj` is sequential for
+//! one right-hand side; on this project's 2-core machine it read the factor
+//! at 15 GB/s at 128² (22 MB) and 8 GB/s at 256² (105 MB), once forward and
+//! once back. The nested-dissection tree splits below its root separator
+//! into two subtrees that share no column: their supernodes are
+//! substituted on two threads, and only the root chain is sequential.
+//!
+//! # Storage (faer's supernodal layout)
+//!
+//! Supernode `s` holds the columns `c₀ … c₀+w−1` of `L` in the permuted
+//! numbering. Its values are one column-major `(w + m) × w` block: the top
+//! `w × w` part is the lower-triangular diagonal block `L₁₁`; the bottom
+//! `m × w` part `L₂₁` has the rows `pattern[0 … m−1]`, ascending and all
+//! beyond the supernode. `A = Pᵀ L Lᵀ P` with `(P b)[i] = b[fwd[i]]`.
+//!
+//! # The two passes
+//!
+//! `L y = P b`, supernodes in order: `y_s ← L₁₁⁻¹ y_s` column by column,
+//! then `y[pattern] −= L₂₁ y_s` (accumulated in a dense temporary, then
+//! scattered).
+//!
+//! `Lᵀ z = y`, supernodes in reverse: gather `g = z[pattern]`, then for
+//! `j = w−1 … 0`: `z_j = (y_j − L₂₁[:, j]·g − Σ_{i>j} L₁₁[i, j] z_i) / L₁₁[j, j]`.
+//!
+//! Then `x = Pᵀ z`, i.e. `x[fwd[i]] = z[i]`.
+//!
+//! # The split
+//!
+//! The supernodes are numbered in a postorder of their elimination tree
+//! (checked when the split is built), so a subtree is a contiguous range of
+//! supernodes and of columns. From the root down the chain of only
+//! children to the first supernode `b` with several children; those
+//! children's subtrees are cut into two consecutive groups `A` and `B` of
+//! about equal factor size, and the rest, `b` and the chain above it, is the
+//! root part `R`. A column of `A` is an ancestor of no column of `B` and the
+//! reverse, so forward, `A` and `B` write their own columns and the rows of
+//! `R` only: each into its own buffer for `R`, added to `y_R` (A's, then
+//! B's) before `R` is substituted. Back, `R` is substituted first; then `A`
+//! and `B` read `z_R` and write their own columns. The partition and the
+//! order of every sum are fixed by the factor's structure alone, so the
+//! result does not depend on the number of threads or on scheduling.
+
+use std::ops::Range;
+
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
+
+/// The split of one symbolic factorisation ([`Substitution::new`]) and its
+/// work vectors.
+#[derive(Debug, Clone)]
+pub(super) struct Substitution {
+    /// Supernodes of `A`, `B` (empty where no split was found) and `R`.
+    parts: [Range<usize>; 3],
+    /// First column of `B` and of `R`.
+    col_b: usize,
+    col_r: usize,
+    /// Factors with fewer entries are substituted on one thread ([`PARALLEL_ENTRIES`]).
+    pub(super) parallel_entries: usize,
+    permuted: Vec<f64>,
+    /// Per part: the dense temporary, and the updates of `A` or `B` to `R`'s rows.
+    dense: [Vec<f64>; 3],
+    to_root: [Vec<f64>; 2],
+}
+
+/// A supernode's first column, width, row pattern below its diagonal
+/// block and values (`(w + m) × w`, column-major).
+struct Supernode<'a> {
+    c0: usize,
+    w: usize,
+    pattern: &'a [u32],
+    block: &'a [f64],
+}
+
+fn supernode<'a>(sn: &'a SymbolicSupernodalCholesky<u32>, values: &'a [f64], s: usize) -> Supernode<'a> {
+    let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+    let r0 = sn.col_ptr_for_row_idx()[s] as usize;
+    let val = sn.col_ptr_for_val();
+    Supernode {
+        c0: begin[s] as usize,
+        w: (end[s] - begin[s]) as usize,
+        pattern: &sn.row_idx()[r0..r0 + sn.nnz_per_super()[s] as usize],
+        block: &values[val[s] as usize..val[s + 1] as usize],
+    }
+}
+
+impl Substitution {
+    /// The split of a supernodal factor, or `None` for a simplicial one
+    /// (which is solved by faer).
+    pub(super) fn new(symbolic: &SymbolicCholesky<u32>) -> Option<Substitution> {
+        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
+            return None;
+        };
+        let n_super = sn.n_supernodes();
+        let n = sn.nrows();
+        let sequential = Substitution {
+            parts: [0..0, 0..0, 0..n_super],
+            col_b: 0,
+            col_r: 0,
+            parallel_entries: PARALLEL_ENTRIES,
+            permuted: Vec::new(),
+            dense: Default::default(),
+            to_root: Default::default(),
+        };
+        if n_super < 4 {
+            return Some(sequential);
+        }
+        // Supernode of each column, parent of each supernode (the one
+        // holding its first row below the diagonal block).
+        let mut of_column = vec![0usize; n];
+        for (s, (&b, &e)) in sn.supernode_begin().iter().zip(sn.supernode_end()).enumerate() {
+            of_column[b as usize..e as usize].fill(s);
+        }
+        let parent: Vec<Option<usize>> = (0..n_super)
+            .map(|s| {
+                let r0 = sn.col_ptr_for_row_idx()[s] as usize;
+                (sn.nnz_per_super()[s] > 0).then(|| of_column[sn.row_idx()[r0] as usize])
+            })
+            .collect();
+        // Subtree sizes (supernodes) and factor entries; a postorder has
+        // every parent after its children and every subtree contiguous.
+        let mut size = vec![1usize; n_super];
+        let mut entries: Vec<usize> = (0..n_super)
+            .map(|s| {
+                let v = sn.col_ptr_for_val();
+                (v[s + 1] - v[s]) as usize
+            })
+            .collect();
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); n_super];
+        for s in 0..n_super {
+            if let Some(p) = parent[s] {
+                if p <= s {
+                    return Some(sequential);
+                }
+                size[p] += size[s];
+                entries[p] += entries[s];
+                children[p].push(s);
+            }
+        }
+        let root = n_super - 1;
+        if parent[root].is_some() || size[root] != n_super {
+            return Some(sequential); // a forest: no single root chain
+        }
+        let mut b = root;
+        while children[b].len() == 1 {
+            b = children[b][0];
+        }
+        let kids = &children[b];
+        if kids.len() < 2 {
+            return Some(sequential);
+        }
+        // Children's subtrees, consecutive from the first supernode of b's subtree.
+        let mut start = b + 1 - size[b];
+        for &c in kids {
+            if c + 1 - size[c] != start {
+                return Some(sequential);
+            }
+            start = c + 1;
+        }
+        if start != b {
+            return Some(sequential);
+        }
+        // Cut the children into two groups of about equal factor size.
+        let total: usize = kids.iter().map(|&c| entries[c]).sum();
+        let mut acc = 0;
+        let mut cut = kids[0] + 1;
+        for &c in &kids[..kids.len() - 1] {
+            acc += entries[c];
+            cut = c + 1;
+            if 2 * acc >= total {
+                break;
+            }
+        }
+        // The chain above b has one child per supernode, so b's subtree
+        // starts at supernode 0.
+        debug_assert_eq!(b + 1, size[b]);
+        let column = |s: usize| sn.supernode_begin()[s] as usize;
+        Some(Substitution {
+            parts: [0..cut, cut..b, b..n_super],
+            col_b: column(cut),
+            col_r: column(b),
+            ..sequential
+        })
+    }
+
+    /// Whether the tree was split in two parts (not: a small or forest tree, solved on one thread).
+    #[cfg(test)]
+    pub(super) fn is_split(&self) -> bool {
+        !self.parts[0].is_empty() && !self.parts[1].is_empty()
+    }
+
+    /// `v ← A⁻¹ v` for `A = Pᵀ L Lᵀ P`, `values` the factor of `symbolic`
+    /// (the factorisation this split was built for).
+    pub(super) fn solve_in_place(&mut self, symbolic: &SymbolicCholesky<u32>, values: &[f64], v: &mut [f64]) {
+        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
+            unreachable!("a Substitution is built for supernodal factors only");
+        };
+        let n = v.len();
+        let x = &mut self.permuted;
+        x.resize(n, 0.0);
+        match symbolic.perm() {
+            Some(perm) => {
+                for (xi, &f) in x.iter_mut().zip(perm.arrays().0) {
+                    *xi = v[f as usize];
+                }
+            }
+            None => x.copy_from_slice(v),
+        }
+        let [pa, pb, pr] = self.parts.clone();
+        let (col_b, col_r, parallel_entries) = (self.col_b, self.col_r, self.parallel_entries);
+        let [dense_a, dense_b, dense_r] = &mut self.dense;
+        let [root_a, root_b] = &mut self.to_root;
+        let n_root = n - col_r;
+        let (xa, rest) = x.split_at_mut(col_b);
+        let (xb, xr) = rest.split_at_mut(col_r - col_b);
+
+        // L y = P b.
+        root_a.clear();
+        root_a.resize(n_root, 0.0);
+        root_b.clear();
+        root_b.resize(n_root, 0.0);
+        join(
+            values.len() >= parallel_entries,
+            || forward(sn, values, pa.clone(), Own { x: xa, start: 0 }, root_a, col_r, dense_a),
+            || {
+                forward(
+                    sn,
+                    values,
+                    pb.clone(),
+                    Own { x: xb, start: col_b },
+                    root_b,
+                    col_r,
+                    dense_b,
+                )
+            },
+        );
+        for ((x, a), b) in xr.iter_mut().zip(root_a.iter()).zip(root_b.iter()) {
+            *x -= a;
+            *x -= b;
+        }
+        forward(sn, values, pr.clone(), Own { x: xr, start: col_r }, &mut [], n, dense_r);
+
+        // Lᵀ z = y.
+        backward(sn, values, pr, Own { x: xr, start: col_r }, &[], n, dense_r);
+        let xr = &*xr;
+        join(
+            values.len() >= parallel_entries,
+            || backward(sn, values, pa, Own { x: xa, start: 0 }, xr, col_r, dense_a),
+            || backward(sn, values, pb, Own { x: xb, start: col_b }, xr, col_r, dense_b),
+        );
+
+        match symbolic.perm() {
+            Some(perm) => {
+                for (&xi, &f) in x.iter().zip(perm.arrays().0) {
+                    v[f as usize] = xi;
+                }
+            }
+            None => v.copy_from_slice(x),
+        }
+    }
+}
+
+/// Factors with fewer entries are substituted on one thread (the two
+/// parts one after the other, the same sums in the same order). Measured
+/// on the 2-core machine, best of alternating rounds, one thread against
+/// two: 32² (60 k entries) 0.075 against 0.122 ms, 64² (0.57 M) 0.47
+/// against 0.51 ms, 128² (2.8 M) 2.78 against 1.99 ms, 256² (13 M) 29.7
+/// against 18.4 ms; waking the second thread costs what it saves near 1 M.
+const PARALLEL_ENTRIES: usize = 1_000_000;
+
+/// Runs `a` and `b`, on two threads when `parallel`.
+fn join(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+    if parallel {
+        rayon::join(a, b);
+    } else {
+        a();
+        b();
+    }
+}
+
+/// The columns a part substitutes: `x[i]` is column `start + i`.
+struct Own<'a> {
+    x: &'a mut [f64],
+    start: usize,
+}
+
+/// Forward substitution over the supernodes `range`, whose columns are
+/// `own`'s; updates to rows from `root_start` on go to `root` (indexed from
+/// `root_start`), all others to `own`.
+fn forward(
+    sn: &SymbolicSupernodalCholesky<u32>,
+    values: &[f64],
+    range: Range<usize>,
+    own: Own<'_>,
+    root: &mut [f64],
+    root_start: usize,
+    t: &mut Vec<f64>,
+) {
+    let Own { x, start } = own;
+    for s in range {
+        let Supernode { c0, w, pattern, block } = supernode(sn, values, s);
+        let (m, ld) = (pattern.len(), w + pattern.len());
+        t.clear();
+        t.resize(m, 0.0);
+        let xs = &mut x[c0 - start..c0 - start + w];
+        for j in 0..w {
+            let col = &block[j * ld..(j + 1) * ld];
+            let xj = xs[j] / col[j];
+            xs[j] = xj;
+            for (xi, &l) in xs[j + 1..].iter_mut().zip(&col[j + 1..w]) {
+                *xi -= l * xj;
+            }
+            for (ti, &l) in t.iter_mut().zip(&col[w..]) {
+                *ti += l * xj;
+            }
+        }
+        let split = pattern.partition_point(|&p| (p as usize) < root_start);
+        for (&p, &ti) in pattern[..split].iter().zip(&t[..split]) {
+            x[p as usize - start] -= ti;
+        }
+        for (&p, &ti) in pattern[split..].iter().zip(&t[split..]) {
+            root[p as usize - root_start] += ti;
+        }
+    }
+}
+
+/// Back substitution over the supernodes `range` in reverse, whose columns
+/// are `own`'s; rows from `root_start` on are read from `root`.
+fn backward(
+    sn: &SymbolicSupernodalCholesky<u32>,
+    values: &[f64],
+    range: Range<usize>,
+    own: Own<'_>,
+    root: &[f64],
+    root_start: usize,
+    g: &mut Vec<f64>,
+) {
+    let Own { x, start } = own;
+    for s in range.rev() {
+        let Supernode { c0, w, pattern, block } = supernode(sn, values, s);
+        let ld = w + pattern.len();
+        let split = pattern.partition_point(|&p| (p as usize) < root_start);
+        g.clear();
+        g.extend(pattern[..split].iter().map(|&p| x[p as usize - start]));
+        g.extend(pattern[split..].iter().map(|&p| root[p as usize - root_start]));
+        let c = c0 - start;
+        for j in (0..w).rev() {
+            let col = &block[j * ld..(j + 1) * ld];
+            let mut sum = x[c + j] - dot(&col[w..], g);
+            for (i, &l) in col[j + 1..w].iter().enumerate() {
+                sum -= l * x[c + j + 1 + i];
+            }
+            x[c + j] = sum / col[j];
+        }
+    }
+}
+
+/// `a · b` with four partial sums, so that the loop vectorises.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let (ac, bc) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ac.remainder().iter().zip(bc.remainder()).map(|(x, y)| x * y).sum();
+    let mut s = [0.0; 4];
+    for (x, y) in ac.zip(bc) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
+}
