@@ -355,8 +355,10 @@ pub struct StokesSolver {
     n_equations: usize,
     /// Lower-triangle CSC pattern of the velocity system.
     pattern: SymbolicSparseColMat<u32>,
-    /// For each element and local (row, col), the position in `values`, or `SKIP`.
-    scatter: Vec<[u32; 64]>,
+    /// The assembly as a gather: the entries `gather[gather_start[k]..gather_start[k + 1]]`
+    /// of the element matrices (`64 e + 8 i + j`), in element order, sum to `values[k]`.
+    gather_start: Vec<u32>,
+    gather: Vec<u32>,
     /// For each element, the equations of its eight local velocity components (or `SKIP`).
     element_eqs: Vec<[u32; 8]>,
     symbolic: SymbolicCholesky<u32>,
@@ -539,6 +541,27 @@ impl StokesSolver {
             })
             .collect();
         let nnz = row_idx.len();
+        // The scatter inverted: for each matrix entry, the element-matrix
+        // entries that add up to it, in element order (the order of the
+        // serial scatter, so the sums are the same to the bit).
+        let mut gather_start = vec![0u32; nnz + 1];
+        for &pos in scatter.iter().flatten() {
+            if pos != SKIP {
+                gather_start[pos as usize + 1] += 1;
+            }
+        }
+        for k in 0..nnz {
+            gather_start[k + 1] += gather_start[k];
+        }
+        let mut next = gather_start.clone();
+        let mut gather = vec![0u32; gather_start[nnz] as usize];
+        for (flat, &pos) in scatter.iter().flatten().enumerate() {
+            if pos != SKIP {
+                gather[next[pos as usize] as usize] = flat as u32;
+                next[pos as usize] += 1;
+            }
+        }
+        drop(scatter);
         let pattern = SymbolicSparseColMat::new_checked(n_equations, n_equations, col_ptr, None, row_idx);
         let (fwd, inv) = nested_dissection(mesh, &equation, n_equations);
         let perm = faer::perm::PermRef::new_checked(&fwd, &inv, n_equations);
@@ -575,7 +598,8 @@ impl StokesSolver {
             equation,
             n_equations,
             pattern,
-            scatter,
+            gather_start,
+            gather,
             element_eqs,
             symbolic,
             values: vec![0.0; nnz],
@@ -745,14 +769,14 @@ impl StokesSolver {
             }
             *out = k;
         });
-        self.values.iter_mut().for_each(|v| *v = 0.0);
-        for (k, s) in elements.iter().zip(&self.scatter) {
-            for (kv, &pos) in k.iter().zip(s.iter()) {
-                if pos != SKIP {
-                    self.values[pos as usize] += kv;
-                }
-            }
-        }
+        // Each matrix entry gathers its element contributions: in parallel,
+        // and summed in element order as a serial scatter would.
+        let flat = elements.as_flattened();
+        let (start, gather) = (&self.gather_start, &self.gather);
+        self.values.par_iter_mut().enumerate().for_each(|(k, v)| {
+            let sources = &gather[start[k] as usize..start[k + 1] as usize];
+            *v = sources.iter().fold(0.0, |acc, &f| acc + flat[f as usize]);
+        });
         // Right-hand side without the pressure term: body force and the
         // prescribed values moved to the right.
         let mut rhs_base = vec![0.0; self.n_equations];
