@@ -40,7 +40,7 @@ use crate::stokes::{FactorState, StokesSolution};
 use crate::swarm::{History, Swarm};
 
 /// Version of the layout above (a reader refuses another).
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = 3;
 /// The vepic version that writes (a reader refuses a file of another).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// File-name extension of a checkpoint.

@@ -175,16 +175,19 @@ impl Default for StokesSettings {
 /// while its iterations over one Stokes solve cost less than `F`. A pair
 /// of triangular solves reads the factor twice (`24 B` per entry) and runs
 /// at memory speed, a factorisation at the sparse flop rate; measured here,
-/// a CG iteration costs between a fifth and a sixth of a factorisation at
-/// 64² and 128², so the budget is `F / (22 nnz(L))` iterations, below
-/// break-even: 3 at 64², 5 at 128², 8 at 256²
+/// a CG iteration costs a seventh of a factorisation at 64², a twelfth at
+/// 128² and an eighth at 256², so the budget is `F / (12 nnz(L))`
+/// iterations, at most 8: 5 at 64², 8 from 128² up
 /// ([`StokesSolver::reuse_budget`]). A solve that would go over it
 /// factorises there and then, and the factor serves the following solves.
 ///
-/// Where the matrix moves a lot between solves (Picard iterations of a
-/// yielding scene), CG fails and its iterations are wasted: after a
-/// failure the next `2^k − 1` changed matrices (k failures in a row, up to
-/// 63) are factorised without trying. The decisions depend only on
+/// A factor that has served CG solves and then fails has drifted (the
+/// mesh and the particles move every step): the matrix just factorised
+/// serves the next solves. Where the matrix moves a lot between solves
+/// (Picard iterations of a yielding scene), CG fails on the first matrix
+/// after a factorisation and its iterations are wasted: after such a
+/// failure the next `2^k − 1` changed matrices (k such failures in a row,
+/// up to 63) are factorised without trying. The decisions depend only on
 /// iteration counts, never on timings, so a run and its restart from a
 /// checkpoint make the same ones.
 #[derive(Clone, Copy, Debug)]
@@ -210,13 +213,17 @@ impl Default for FactorReuse {
 }
 
 /// A CG iteration's cost in factorisation flops per factor entry
-/// ([`FactorReuse`]). Measured on this machine: the factorisation runs at
-/// 9 GFLOP/s; a pair of triangular solves reads 24 B per entry at 17 GB/s
-/// at 64² (the factor fits the cache: 0.8 ms against 4.4 ms, break-even
-/// at 5.5 iterations) and at 8.3 GB/s at 128² (8 ms against 40 ms: 5).
-/// 22 keeps the budget below break-even at both, since a failed attempt
-/// wastes all of it: 3 at 64², 5 at 128², 8 at 256².
-const CG_FLOPS_PER_FACTOR_ENTRY: f64 = 22.0;
+/// ([`FactorReuse`]). Measured on this machine, a factorisation against a
+/// CG iteration (one substitution, [`substitution`], and one matrix
+/// product): 64² 4.3 against 0.6 ms (break-even at 7 iterations), 128²
+/// 28 against 2.4 ms (12), 256² 165 against 20 ms (8: the factor no longer
+/// fits the cache). `F / (12 nnz(L))` is 5 at 64² and 9 at 128²; the budget
+/// is capped at [`MAX_CG_BUDGET`] for the large grids, whose substitutions
+/// run at memory speed.
+const CG_FLOPS_PER_FACTOR_ENTRY: f64 = 12.0;
+
+/// The most CG iterations a Stokes solve may spend on the old factor.
+const MAX_CG_BUDGET: usize = 8;
 
 /// Most changed matrices factorised without trying CG after failures.
 const MAX_BACKOFF: u32 = 63;
@@ -380,6 +387,8 @@ pub struct StokesSolver {
     /// CG failures in a row that set it ([`FactorReuse`]).
     skip_reuse: u32,
     failures: u32,
+    /// CG solves the current factor has served ([`FactorState::served`]).
+    served: u32,
     /// CG iterations one Stokes solve may spend ([`StokesSolver::reuse_budget`]).
     reuse_budget: usize,
     /// Largest solution energy `bᵀx` of a CG solve so far (its tolerance's floor).
@@ -421,8 +430,10 @@ impl SolverWork {
 pub struct FactorState {
     /// Changed matrices still to be factorised without trying CG.
     pub skip_reuse: u32,
-    /// CG failures in a row.
+    /// CG failures in a row of factors that served no CG solve.
     pub failures: u32,
+    /// CG solves the current factor has served.
+    pub served: u32,
     /// Largest solution energy of a CG solve so far.
     pub energy_reference: f64,
 }
@@ -612,6 +623,7 @@ impl StokesSolver {
             factored_values: Vec::new(),
             skip_reuse: 0,
             failures: 0,
+            served: 0,
             reuse_budget: 0,
             energy_reference: 0.0,
             cg: CgBuffers::default(),
@@ -623,10 +635,10 @@ impl StokesSolver {
     }
 
     /// CG iterations one Stokes solve may spend, less than a factorisation costs ([`FactorReuse`]):
-    /// `F / (22 nnz(L))`, at least 2.
+    /// `F / (12 nnz(L))`, from 2 to [`MAX_CG_BUDGET`].
     pub fn reuse_budget(&self) -> usize {
         let per_iteration = CG_FLOPS_PER_FACTOR_ENTRY * self.factor_nnz() as f64;
-        ((self.factor_flops() / per_iteration) as usize).max(2)
+        ((self.factor_flops() / per_iteration) as usize).clamp(2, MAX_CG_BUDGET)
     }
 
     /// The matrix the current factor is of (empty: none yet) and the rest
@@ -638,6 +650,7 @@ impl StokesSolver {
             FactorState {
                 skip_reuse: self.skip_reuse,
                 failures: self.failures,
+                served: self.served,
                 energy_reference: self.energy_reference,
             },
         )
@@ -663,6 +676,7 @@ impl StokesSolver {
         }
         self.skip_reuse = state.skip_reuse;
         self.failures = state.failures;
+        self.served = state.served;
         self.energy_reference = state.energy_reference;
         Ok(())
     }
@@ -900,6 +914,7 @@ impl StokesSolver {
             self.skip_reuse = self.skip_reuse.saturating_sub(1);
             self.factorise(&mut stats)?;
         }
+        let (tried, served_before) = (preconditioned, self.served);
         let mut failed = false;
 
         // Augmented-Lagrangian iterations on the element pressures.
@@ -994,11 +1009,19 @@ impl StokesSolver {
             }
         }
         stats.solve_s = t2.elapsed().as_secs_f64() - (stats.factorisation_s - factorised_before);
-        if failed {
+        if failed && served_before > 0 {
+            // A factor that served CG solves has drifted too far from the
+            // matrix: the one just factorised serves the next ones.
+            self.failures = 0;
+        } else if failed {
+            // The first matrix after a factorisation was already too far
+            // from it (yield scales that move between Picard iterations):
+            // back off.
             self.failures += 1;
             self.skip_reuse = ((1u32 << self.failures.min(6)) - 1).min(MAX_BACKOFF);
-        } else if stats.cg_iterations > 0 {
+        } else if tried {
             self.failures = 0;
+            self.served += 1;
         }
         self.work.cg_iterations += stats.cg_iterations as u64;
         Ok(stats)
@@ -1023,6 +1046,7 @@ impl StokesSolver {
             )
             .map_err(|_| StokesError::NotPositiveDefinite)?;
         self.factored_values.clone_from(&self.values);
+        self.served = 0;
         self.work.factorisations += 1;
         stats.factorisation_s += t.elapsed().as_secs_f64();
         Ok(())

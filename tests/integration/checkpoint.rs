@@ -184,10 +184,22 @@ fn checkpoint_bad_files_are_refused() {
     let err = refused(resume(&truncated, &[]), "truncated");
     assert!(err.contains("truncated"), "{err}");
 
-    // One byte of the particle data flipped: the entry's CRC-32 no longer matches.
+    // One byte of array data flipped: the entry's CRC-32 no longer matches.
+    // The byte lies in the data of the longest array, half-way between its
+    // `.npy` magic and the next one (a byte of a zip header, such as its
+    // modification time, is not covered by a CRC).
     let corrupted = dir.join("corrupted.npz");
     let mut bad = bytes.clone();
-    let at = bytes.len() / 2;
+    let magic = b"\x93NUMPY";
+    let starts: Vec<usize> = (0..bytes.len() - magic.len())
+        .filter(|&i| &bytes[i..i + magic.len()] == magic)
+        .collect();
+    let (from, to) = starts
+        .windows(2)
+        .map(|w| (w[0], w[1]))
+        .max_by_key(|(a, b)| b - a)
+        .expect("arrays in the checkpoint");
+    let at = (from + to) / 2;
     bad[at] ^= 0x40;
     std::fs::write(&corrupted, &bad).unwrap();
     let err = refused(resume(&corrupted, &[]), "corrupted");
@@ -205,14 +217,17 @@ fn checkpoint_bad_files_are_refused() {
     let err = refused(resume(&other, &[]), "version");
     assert!(err.contains("0.0.1-elsewhere"), "{err}");
 
-    // A checkpoint of the format before this one (without the solver's
-    // factor state) is refused for its format, not as damaged.
-    let mut ck = Checkpoint::read(&good).unwrap();
-    ck.meta.format = 1;
-    let old = dir.join("format-1.npz");
-    ck.write(&old).unwrap();
-    let err = refused(resume(&old, &[]), "format");
-    assert!(err.contains("checkpoint format 1"), "{err}");
+    // Checkpoints of the formats before this one (1: without the solver's
+    // factor state; 2: without the count of CG solves its factor served)
+    // are refused for their format, not as damaged.
+    for format in 1..vepic::checkpoint::FORMAT {
+        let mut ck = Checkpoint::read(&good).unwrap();
+        ck.meta.format = format;
+        let old = dir.join(format!("format-{format}.npz"));
+        ck.write(&old).unwrap();
+        let err = refused(resume(&old, &[]), "format");
+        assert!(err.contains(&format!("checkpoint format {format}")), "{err}");
+    }
 
     let missing = dir.join("missing.npz");
     refused(resume(&missing, &[]), "missing");

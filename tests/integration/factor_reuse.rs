@@ -57,7 +57,7 @@ fn drifting_matrices_are_solved_with_the_old_factor() {
 /// Subduction initiation at 64 × 32 over 40 steps (Picard, yield): the yield scales change the matrix a lot
 /// between iterations, CG fails, and the back-off stops trying. Measured:
 /// as many factorisations as the factorising run (every Picard matrix),
-/// 10 CG iterations wasted in all (one factorisation's worth is 4), and
+/// 20 CG iterations wasted in all (one solve's budget is 5), and
 /// the same probes (every velocity came from a direct solve).
 #[test]
 fn yielding_matrices_back_off_to_factorising() {
@@ -72,4 +72,26 @@ fn yielding_matrices_back_off_to_factorising() {
         "factorisations {per_mille} per mille of the factorising run's"
     );
     assert!(cg <= 30, "CG iterations wasted: {cg}");
+}
+
+/// §4 viscous compression at 64² over 60 steps: the mesh compresses and
+/// the particles cross elements every step, so the factor drifts until CG
+/// needs more than its budget (5 iterations here). A factor that served
+/// CG solves and then fails is replaced by the one just factorised, with
+/// no back-off. Measured: 5 factorisations instead of 60 (83 per mille;
+/// with a back-off after every failure, as before, most steps
+/// factorised), 236 CG iterations. The probes agree with the factorising
+/// run's to 5.6e-10 (the pressure; the velocity to 4e-11): the pressure
+/// iteration stops once the divergence residual is below 1e-8, and the two
+/// runs stop at different iterates within it.
+#[test]
+fn drifted_factor_is_refreshed_without_backing_off() {
+    let (difference, _, _, per_mille, cg) = compare("compression-viscous.toml", &["time.end=0.06"]);
+    println!("probe difference {difference:.2e}; factorisations {per_mille} per mille; CG iterations {cg}");
+    assert!(difference < 1.7e-9, "probe difference {difference}");
+    assert!(
+        per_mille <= 250,
+        "factorisations {per_mille} per mille of the factorising run's"
+    );
+    assert!(cg > 0, "CG was used");
 }
