@@ -268,11 +268,12 @@ impl Substitution {
 
 /// Factors with fewer entries are substituted on one thread (the two
 /// parts one after the other, the same sums in the same order). Measured
-/// on the 2-core machine, best of alternating rounds, one thread against
-/// two: 32² (60 k entries) 0.075 against 0.122 ms, 64² (0.57 M) 0.47
-/// against 0.51 ms, 128² (2.8 M) 2.78 against 1.99 ms, 256² (13 M) 29.7
-/// against 18.4 ms; waking the second thread costs what it saves near 1 M.
-const PARALLEL_ENTRIES: usize = 1_000_000;
+/// on the 2-core machine, best of alternating rounds, two threads against
+/// one, over six runs: 32² (60 k entries) 0.064–0.12 against 0.072–0.080
+/// ms, 64² (0.57 M) 0.37–0.47 against 0.45–0.55 ms, 128² (2.8 M) 1.8–2.3
+/// against 2.9–3.4 ms, 256² (13 M) 14–19 against 27–30 ms: waking the
+/// second thread pays from a few hundred thousand entries.
+const PARALLEL_ENTRIES: usize = 250_000;
 
 /// Runs `a` and `b`, on two threads when `parallel`.
 fn join(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
