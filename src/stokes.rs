@@ -1190,23 +1190,49 @@ impl StokesSolver {
 }
 
 /// `y = K x` for a symmetric `K` stored as its lower triangle (CSC).
+/// `y = K x` for `K` stored as its lower triangle (CSC): column `c` adds
+/// `K[r][c] x[c]` to `y[r]` and `K[r][c] x[r]` to `y[c]` for `r > c`.
+///
+/// The columns are cut in two at half the entries; each half accumulates
+/// into its own vector (on two threads from [`PARALLEL_PRODUCT_ENTRIES`]
+/// entries), and `y` is their sum. The cut depends on the pattern alone, so
+/// the result is the same on one thread or two. At 128² a product is read
+/// some nine times a step in CG's iterations and residuals.
 fn multiply_lower(col_ptr: &[u32], row_idx: &[u32], values: &[f64], x: &[f64], y: &mut [f64]) {
-    y.iter_mut().for_each(|v| *v = 0.0);
-    for c in 0..x.len() {
-        let range = col_ptr[c] as usize..col_ptr[c + 1] as usize;
-        let (xc, mut yc) = (x[c], 0.0);
-        for (&r, &v) in row_idx[range.clone()].iter().zip(&values[range]) {
-            let r = r as usize;
-            if r != c {
-                y[r] += v * xc;
-                yc += v * x[r];
-            } else {
-                yc += v * xc;
+    let n = x.len();
+    let nnz = col_ptr[n] as usize;
+    let cut = col_ptr.partition_point(|&p| (p as usize) < nnz / 2).min(n);
+    let columns = |range: std::ops::Range<usize>, y: &mut [f64]| {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for c in range {
+            let range = col_ptr[c] as usize..col_ptr[c + 1] as usize;
+            let (xc, mut yc) = (x[c], 0.0);
+            for (&r, &v) in row_idx[range.clone()].iter().zip(&values[range]) {
+                let r = r as usize;
+                if r != c {
+                    y[r] += v * xc;
+                    yc += v * x[r];
+                } else {
+                    yc += v * xc;
+                }
             }
+            y[c] += yc;
         }
-        y[c] += yc;
+    };
+    let mut second = vec![0.0; n];
+    if nnz >= PARALLEL_PRODUCT_ENTRIES {
+        rayon::join(|| columns(0..cut, y), || columns(cut..n, &mut second));
+    } else {
+        columns(0..cut, y);
+        columns(cut..n, &mut second);
+    }
+    for (a, b) in y.iter_mut().zip(&second) {
+        *a += b;
     }
 }
+
+/// Lower-triangle entries from which [`multiply_lower`] uses two threads.
+const PARALLEL_PRODUCT_ENTRIES: usize = 50_000;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -1507,6 +1533,28 @@ mod tests {
             let diff = ours.iter().zip(&theirs).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
             // measured: at most 2.3e-16 of the largest component (at 40 × 24, contrast 1e6)
             assert!(diff <= 1e-14 * scale, "{nx}×{nz}: {diff:e} of {scale:e}");
+        }
+    }
+
+    /// The two-part product with the lower triangle is the matrix faer
+    /// factorised: `K (K⁻¹ b) = b`, on grids above and below the size from
+    /// which it uses two threads.
+    #[test]
+    fn product_inverts_the_solve() {
+        for (nx, nz) in [(6, 4), (48, 40)] {
+            let mut solver = factorised_box(nx, nz, false, 10.0);
+            let m = solver.n_equations;
+            let b: Vec<f64> = (0..m).map(|i| ((i * 53) % 97) as f64 / 97.0 - 0.5).collect();
+            let mut x = b.clone();
+            solver.solve_with_factor(&mut x);
+            let mut kx = vec![0.0; m];
+            solver.multiply(&x, &mut kx);
+            let scale = b.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let diff = kx.iter().zip(&b).fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+            // measured: 4.8e-12 at 6 × 4 and 4.2e-11 at 48 × 40 of the
+            // largest entry of b (the penalty, 1e4 × the viscosity, makes
+            // K stiff)
+            assert!(diff <= 1e-10 * scale, "{nx}×{nz}: {diff:e}");
         }
     }
 

@@ -18,11 +18,28 @@
 use rayon::{ThreadPool, ThreadPoolBuildError, ThreadPoolBuilder};
 
 /// Makes the calling thread a worker of rayon's global pool, for a process
-/// that steps its models on its main thread (the command line). Must be
-/// called before anything else uses rayon; a pool that already exists is
-/// an error, and the process then keeps that pool.
-pub fn join_global_pool() -> Result<(), ThreadPoolBuildError> {
-    ThreadPoolBuilder::new().use_current_thread().build_global()
+/// that steps its models on its main thread (the command line); returns
+/// whether it did. Must be called before anything else uses rayon; a pool
+/// that already exists is an error, and the process then keeps that pool.
+///
+/// A pool of one thread is left as rayon makes it: with the caller as its
+/// only worker, work that another thread (a recorder's) handed to the pool
+/// would wait until the caller next made a parallel pass.
+pub fn join_global_pool() -> Result<bool, ThreadPoolBuildError> {
+    let threads = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .or_else(|| std::thread::available_parallelism().ok().map(usize::from))
+        .unwrap_or(1);
+    if threads < 2 {
+        return Ok(false);
+    }
+    ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .use_current_thread()
+        .build_global()?;
+    Ok(true)
 }
 
 /// A pool of which the calling thread is a worker, for a thread that
