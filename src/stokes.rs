@@ -1499,6 +1499,14 @@ mod tests {
         solver
     }
 
+    /// `v ← K⁻¹ v` by faer's own (sequential) solve with the solver's factor.
+    fn faer_solve(solver: &mut StokesSolver, v: &mut [f64]) {
+        let m = v.len();
+        let llt = LltRef::new(&solver.symbolic, &solver.l_values);
+        let stack = MemStack::new(&mut solver.workspace);
+        llt.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(v, m, 1), Par::Seq, stack);
+    }
+
     /// The two-part substitution solves the factorised system: its result
     /// equals faer's sequential solve to round-off, on grids whose tree it
     /// splits (free slip, periodic, a long box) and on one too small to.
@@ -1521,17 +1529,11 @@ mod tests {
             let mut ours = b.clone();
             solver.solve_with_factor(&mut ours);
             let mut theirs = b.clone();
-            let llt = LltRef::new(&solver.symbolic, &solver.l_values);
-            let stack = MemStack::new(&mut solver.workspace);
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(&mut theirs, m, 1),
-                Par::Seq,
-                stack,
-            );
+            faer_solve(&mut solver, &mut theirs);
             let scale = theirs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
             let diff = ours.iter().zip(&theirs).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
-            // measured: at most 2.3e-16 of the largest component (at 40 × 24, contrast 1e6)
+            // measured: 3.2e-16 to 3.2e-15 of the largest component (the
+            // most at 96 × 12)
             assert!(diff <= 1e-14 * scale, "{nx}×{nz}: {diff:e} of {scale:e}");
         }
     }
@@ -1583,14 +1585,7 @@ mod tests {
                 }
                 let t = Instant::now();
                 for _ in 0..reps {
-                    let llt = LltRef::new(&solver.symbolic, &solver.l_values);
-                    let stack = MemStack::new(&mut solver.workspace);
-                    llt.solve_in_place_with_conj(
-                        Conj::No,
-                        MatMut::from_column_major_slice_mut(&mut v, m, 1),
-                        Par::Seq,
-                        stack,
-                    );
+                    faer_solve(&mut solver, &mut v);
                 }
                 best[2] = best[2].min(t.elapsed().as_secs_f64() / reps as f64);
             }

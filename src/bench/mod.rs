@@ -62,12 +62,15 @@ pub struct BenchRow {
 }
 
 /// Measured machine rates: bytes/s of a parallel copy, flop/s of a dense Cholesky.
+/// Each is the best of several tries: on a shared machine one try can
+/// land in another tenant's burst (three tries once read 13 GB/s of the
+/// copy's 22–25).
 pub fn machine_rates() -> (f64, f64) {
     let n = 32 << 20; // 256 MiB of f64
     let src = vec![1.0f64; n];
     let mut dst = vec![0.0f64; n];
     let mut best = f64::INFINITY;
-    for _ in 0..3 {
+    for _ in 0..8 {
         let t = Instant::now();
         use rayon::prelude::*;
         dst.par_chunks_mut(1 << 16)
@@ -84,7 +87,7 @@ pub fn machine_rates() -> (f64, f64) {
         |i, j| if i == j { m as f64 } else { 1.0 / (1.0 + (i + j) as f64) },
     );
     let mut best = f64::INFINITY;
-    for _ in 0..3 {
+    for _ in 0..5 {
         let t = Instant::now();
         let llt = a.llt(faer::Side::Lower);
         std::hint::black_box(&llt);
