@@ -446,6 +446,8 @@ struct CgBuffers {
     z: Vec<f64>,
     p: Vec<f64>,
     q: Vec<f64>,
+    /// The second half's partial product of [`multiply_lower`].
+    half: Vec<f64>,
 }
 
 /// Error from the linear algebra.
@@ -844,15 +846,16 @@ impl StokesSolver {
         let mut x = vec![0.0; self.n_equations];
         self.free_components(&solution.velocity, &mut x);
         let mut y = vec![0.0; self.n_equations];
-        self.multiply(&x, &mut y);
+        self.multiply(&x, &mut y, &mut Vec::new());
         let num: f64 = y.iter().zip(&rhs).map(|(a, b)| (a - b) * (a - b)).sum();
         let den: f64 = rhs.iter().map(|b| b * b).sum();
         if den > 0.0 { (num / den).sqrt() } else { num.sqrt() }
     }
 
-    /// `y = K x` with the current matrix, stored as its lower triangle.
-    fn multiply(&self, x: &[f64], y: &mut [f64]) {
-        multiply_lower(self.pattern.col_ptr(), self.pattern.row_idx(), &self.values, x, y);
+    /// `y = K x` with the current matrix, stored as its lower triangle
+    /// (`half`: [`multiply_lower`]'s work vector).
+    fn multiply(&self, x: &[f64], y: &mut [f64], half: &mut Vec<f64>) {
+        multiply_lower(self.pattern.col_ptr(), self.pattern.row_idx(), &self.values, x, y, half);
     }
 
     /// The right-hand side with the pressure term of the AL system for
@@ -1092,7 +1095,7 @@ impl StokesSolver {
         }
         self.free_components(start, &mut cg.x);
         // r = b − K x, z = K₀⁻¹ r, p = z.
-        self.multiply(&cg.x, &mut cg.q);
+        self.multiply(&cg.x, &mut cg.q, &mut cg.half);
         for ((r, &bi), &kx) in cg.r.iter_mut().zip(b).zip(&cg.q) {
             *r = bi - kx;
         }
@@ -1130,7 +1133,7 @@ impl StokesSolver {
         let mut k = 0;
         while result.is_none() && k < max_iterations {
             k += 1;
-            self.multiply(&cg.p, &mut cg.q);
+            self.multiply(&cg.p, &mut cg.q, &mut cg.half);
             let pq = dot(&cg.p, &cg.q);
             if pq.is_nan() || pq <= 0.0 {
                 break; // not positive definite along p: let the factorisation judge
@@ -1189,16 +1192,16 @@ impl StokesSolver {
     }
 }
 
-/// `y = K x` for a symmetric `K` stored as its lower triangle (CSC).
 /// `y = K x` for `K` stored as its lower triangle (CSC): column `c` adds
 /// `K[r][c] x[c]` to `y[r]` and `K[r][c] x[r]` to `y[c]` for `r > c`.
 ///
 /// The columns are cut in two at half the entries; each half accumulates
-/// into its own vector (on two threads from [`PARALLEL_PRODUCT_ENTRIES`]
-/// entries), and `y` is their sum. The cut depends on the pattern alone, so
+/// into its own vector (`y` and `half`, kept by the caller between
+/// products; on two threads from [`PARALLEL_PRODUCT_ENTRIES`] entries), and
+/// `y` is their sum. The cut depends on the pattern alone, so
 /// the result is the same on one thread or two. At 128² a product is read
 /// some nine times a step in CG's iterations and residuals.
-fn multiply_lower(col_ptr: &[u32], row_idx: &[u32], values: &[f64], x: &[f64], y: &mut [f64]) {
+fn multiply_lower(col_ptr: &[u32], row_idx: &[u32], values: &[f64], x: &[f64], y: &mut [f64], half: &mut Vec<f64>) {
     let n = x.len();
     let nnz = col_ptr[n] as usize;
     let cut = col_ptr.partition_point(|&p| (p as usize) < nnz / 2).min(n);
@@ -1219,14 +1222,14 @@ fn multiply_lower(col_ptr: &[u32], row_idx: &[u32], values: &[f64], x: &[f64], y
             y[c] += yc;
         }
     };
-    let mut second = vec![0.0; n];
+    half.resize(n, 0.0);
     if nnz >= PARALLEL_PRODUCT_ENTRIES {
-        rayon::join(|| columns(0..cut, y), || columns(cut..n, &mut second));
+        rayon::join(|| columns(0..cut, y), || columns(cut..n, half));
     } else {
         columns(0..cut, y);
-        columns(cut..n, &mut second);
+        columns(cut..n, half);
     }
-    for (a, b) in y.iter_mut().zip(&second) {
+    for (a, b) in y.iter_mut().zip(half.iter()) {
         *a += b;
     }
 }
@@ -1539,24 +1542,26 @@ mod tests {
     }
 
     /// The two-part product with the lower triangle is the matrix faer
-    /// factorised: `K (K⁻¹ b) = b`, on grids above and below the size from
+    /// factorised: `K (K⁻¹ b) = b`, on grids below and above the size from
     /// which it uses two threads.
     #[test]
     fn product_inverts_the_solve() {
-        for (nx, nz) in [(6, 4), (48, 40)] {
+        for (nx, nz) in [(6, 4), (64, 48)] {
             let mut solver = factorised_box(nx, nz, false, 10.0);
+            let parallel = solver.matrix_nnz() >= PARALLEL_PRODUCT_ENTRIES;
+            assert_eq!(parallel, nx > 6, "{nx}×{nz}: {} entries", solver.matrix_nnz());
             let m = solver.n_equations;
             let b: Vec<f64> = (0..m).map(|i| ((i * 53) % 97) as f64 / 97.0 - 0.5).collect();
             let mut x = b.clone();
             solver.solve_with_factor(&mut x);
             let mut kx = vec![0.0; m];
-            solver.multiply(&x, &mut kx);
+            solver.multiply(&x, &mut kx, &mut Vec::new());
             let scale = b.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             let diff = kx.iter().zip(&b).fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
-            // measured: 4.8e-12 at 6 × 4 and 4.2e-11 at 48 × 40 of the
+            // measured: 4.8e-12 at 6 × 4 and 2.0e-11 at 64 × 48 of the
             // largest entry of b (the penalty, 1e4 × the viscosity, makes
             // K stiff)
-            assert!(diff <= 1e-10 * scale, "{nx}×{nz}: {diff:e}");
+            assert!(diff <= 6e-11 * scale, "{nx}×{nz}: {diff:e}");
         }
     }
 
@@ -1565,7 +1570,6 @@ mod tests {
     #[test]
     #[ignore]
     fn substitution_timing() {
-        rayon::ThreadPoolBuilder::new().build_global().ok();
         let pool = crate::threads::stepping_pool().expect("pool");
         for n in [32, 64, 128, 256] {
             let mut solver = factorised_box(n, n, false, 1.0);

@@ -168,15 +168,17 @@ impl Substitution {
         }
         // Cut the children into two groups of about equal factor size.
         let total: usize = kids.iter().map(|&c| entries[c]).sum();
+        // After the first child whose prefix reaches half (never the last).
         let mut acc = 0;
-        let mut cut = kids[0] + 1;
-        for &c in &kids[..kids.len() - 1] {
-            acc += entries[c];
-            cut = c + 1;
-            if 2 * acc >= total {
-                break;
-            }
-        }
+        let last = kids.len() - 1;
+        let first_group = kids[..last]
+            .iter()
+            .position(|&c| {
+                acc += entries[c];
+                2 * acc >= total
+            })
+            .unwrap_or(last - 1);
+        let cut = kids[first_group] + 1;
         // The chain above b has one child per supernode, so b's subtree
         // starts at supernode 0.
         debug_assert_eq!(b + 1, size[b]);
