@@ -173,7 +173,7 @@ impl Default for StokesSettings {
 /// plus one pair of triangular solves per pressure iteration; CG costs the
 /// same triangular solves plus one more pair per CG iteration. So CG wins
 /// while its iterations over one Stokes solve cost less than `F`. A pair
-/// of triangular solves reads the factor twice (`24 B` per entry) and runs
+/// of triangular solves reads the factor twice (`16 B` per entry) and runs
 /// at memory speed, a factorisation at the sparse flop rate; measured here,
 /// a CG iteration costs a seventh of a factorisation at 64², a twelfth at
 /// 128² and an eighth at 256², so the budget is `F / (12 nnz(L))`

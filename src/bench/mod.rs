@@ -33,8 +33,10 @@ const COMPRESSION: &str = include_str!("../../scenes/compression-viscous.toml");
 pub const PARTICLE_BYTES_PER_STEP: f64 = 26.0 + 32.0 + 36.0 + 24.0;
 
 /// Bytes one pair of triangular solves reads per factor entry: the value
-/// (8 B) and its row index (4 B), once forward and once backward.
-pub const TRIANGULAR_BYTES_PER_ENTRY: f64 = 2.0 * (8.0 + 4.0);
+/// (8 B), once forward and once backward. The supernodal factor keeps one
+/// row index per supernode row, shared by all its columns, so the indices
+/// add a few per cent at most and are left out of the floor.
+pub const TRIANGULAR_BYTES_PER_ENTRY: f64 = 2.0 * 8.0;
 
 /// One row of the bench table.
 #[derive(Clone, Debug)]
@@ -206,7 +208,7 @@ pub fn run_bench(
         rows.push(time_resolution(&scene, n, per_cell, warmup, steps, rates)?);
     }
     let mut csv = format!(
-        "resolution,particles,equations,factor_nnz,factor_mflop,factorisations_per_step,triangular_solves_per_step{},total_ms,solve_ms,solve_floor_ms,floor_ms,ratio_to_floor,peak_memory_mib,max_rel_error\n",
+        "resolution,particles,equations,factor_nnz,factor_mflop,factorisations_per_step,triangular_solves_per_step{},total_ms,assembly_factorisation_solve_ms,solve_floor_ms,floor_ms,ratio_to_floor,peak_memory_mib,max_rel_error\n",
         Stage::header(",", "_ms")
     );
     let stage_columns: String = Stage::ALL.iter().map(|s| format!(" | {} ms", s.label())).collect();

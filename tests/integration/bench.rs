@@ -188,6 +188,10 @@ fn cli_sweep_measures_peak_rss_and_timing_mode_still_works() {
     let csv = std::fs::read_to_string(timing.join("bench.csv")).unwrap();
     assert!(csv.starts_with("resolution,"));
     assert_eq!(csv.lines().count(), 2);
+    // Every column has its own name (the A+F+S column once repeated the solve stage's).
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let unique: std::collections::HashSet<&&str> = header.iter().collect();
+    assert_eq!(unique.len(), header.len(), "{header:?}");
 }
 
 /// Every case of every benchmark scene, quick and full, is a valid scene
