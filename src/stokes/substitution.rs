@@ -52,15 +52,124 @@ use std::ops::Range;
 use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 
-/// The split of one symbolic factorisation ([`Substitution::new`]) and its
-/// work vectors.
+/// The two subtrees below the root chain and the root chain itself
+/// (module doc, "The split"): supernodes `parts[0]` (`A`), `parts[1]`
+/// (`B`, empty where no split was found) and `parts[2]` (`R`), and the
+/// first columns of `B` and `R`. The numeric factorisation
+/// ([`super::factorisation`]) splits its work the same way.
+#[derive(Debug, Clone)]
+pub(super) struct TreeSplit {
+    pub(super) parts: [Range<usize>; 3],
+    pub(super) col_b: usize,
+    pub(super) col_r: usize,
+}
+
+impl TreeSplit {
+    /// The split of a supernodal factor's elimination tree; everything in
+    /// `R` (one sequential part) for a tree with fewer than 4 supernodes, a
+    /// forest, or one not numbered in postorder.
+    pub(super) fn new(sn: &SymbolicSupernodalCholesky<u32>) -> TreeSplit {
+        let n_super = sn.n_supernodes();
+        let sequential = TreeSplit {
+            parts: [0..0, 0..0, 0..n_super],
+            col_b: 0,
+            col_r: 0,
+        };
+        if n_super < 4 {
+            return sequential;
+        }
+        let n = sn.nrows();
+        // Supernode of each column, parent of each supernode (the one
+        // holding its first row below the diagonal block).
+        let mut of_column = vec![0usize; n];
+        for (s, (&b, &e)) in sn.supernode_begin().iter().zip(sn.supernode_end()).enumerate() {
+            of_column[b as usize..e as usize].fill(s);
+        }
+        let parent: Vec<Option<usize>> = (0..n_super)
+            .map(|s| {
+                let r0 = sn.col_ptr_for_row_idx()[s] as usize;
+                (sn.nnz_per_super()[s] > 0).then(|| of_column[sn.row_idx()[r0] as usize])
+            })
+            .collect();
+        // Subtree sizes (supernodes) and factor entries; a postorder has
+        // every parent after its children and every subtree contiguous.
+        let mut size = vec![1usize; n_super];
+        let mut entries: Vec<usize> = (0..n_super)
+            .map(|s| {
+                let v = sn.col_ptr_for_val();
+                (v[s + 1] - v[s]) as usize
+            })
+            .collect();
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); n_super];
+        for s in 0..n_super {
+            if let Some(p) = parent[s] {
+                if p <= s {
+                    return sequential;
+                }
+                size[p] += size[s];
+                entries[p] += entries[s];
+                children[p].push(s);
+            }
+        }
+        let root = n_super - 1;
+        if parent[root].is_some() || size[root] != n_super {
+            return sequential; // a forest: no single root chain
+        }
+        let mut b = root;
+        while children[b].len() == 1 {
+            b = children[b][0];
+        }
+        let kids = &children[b];
+        if kids.len() < 2 {
+            return sequential;
+        }
+        // Children's subtrees, consecutive from the first supernode of b's subtree.
+        let mut start = b + 1 - size[b];
+        for &c in kids {
+            if c + 1 - size[c] != start {
+                return sequential;
+            }
+            start = c + 1;
+        }
+        if start != b {
+            return sequential;
+        }
+        // Cut the children into two groups of about equal factor size.
+        let total: usize = kids.iter().map(|&c| entries[c]).sum();
+        // After the first child whose prefix reaches half (never the last).
+        let mut acc = 0;
+        let last = kids.len() - 1;
+        let first_group = kids[..last]
+            .iter()
+            .position(|&c| {
+                acc += entries[c];
+                2 * acc >= total
+            })
+            .unwrap_or(last - 1);
+        let cut = kids[first_group] + 1;
+        // The chain above b has one child per supernode, so b's subtree
+        // starts at supernode 0.
+        debug_assert_eq!(b + 1, size[b]);
+        let column = |s: usize| sn.supernode_begin()[s] as usize;
+        TreeSplit {
+            parts: [0..cut, cut..b, b..n_super],
+            col_b: column(cut),
+            col_r: column(b),
+        }
+    }
+
+    /// Whether the tree was split in two parts (not: a small or forest tree, one part).
+    #[cfg(test)]
+    pub(super) fn is_split(&self) -> bool {
+        !self.parts[0].is_empty() && !self.parts[1].is_empty()
+    }
+}
+
+/// The split of one symbolic factorisation ([`TreeSplit`]) and the
+/// substitution's work vectors.
 #[derive(Debug, Clone)]
 pub(super) struct Substitution {
-    /// Supernodes of `A`, `B` (empty where no split was found) and `R`.
-    parts: [Range<usize>; 3],
-    /// First column of `B` and of `R`.
-    col_b: usize,
-    col_r: usize,
+    split: TreeSplit,
     /// Factors with fewer entries are substituted on one thread ([`PARALLEL_ENTRIES`]).
     pub(super) parallel_entries: usize,
     permuted: Vec<f64>,
@@ -97,104 +206,19 @@ impl Substitution {
         let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
             return None;
         };
-        let n_super = sn.n_supernodes();
-        let n = sn.nrows();
-        let sequential = Substitution {
-            parts: [0..0, 0..0, 0..n_super],
-            col_b: 0,
-            col_r: 0,
+        Some(Substitution {
+            split: TreeSplit::new(sn),
             parallel_entries: PARALLEL_ENTRIES,
             permuted: Vec::new(),
             dense: Default::default(),
             to_root: Default::default(),
-        };
-        if n_super < 4 {
-            return Some(sequential);
-        }
-        // Supernode of each column, parent of each supernode (the one
-        // holding its first row below the diagonal block).
-        let mut of_column = vec![0usize; n];
-        for (s, (&b, &e)) in sn.supernode_begin().iter().zip(sn.supernode_end()).enumerate() {
-            of_column[b as usize..e as usize].fill(s);
-        }
-        let parent: Vec<Option<usize>> = (0..n_super)
-            .map(|s| {
-                let r0 = sn.col_ptr_for_row_idx()[s] as usize;
-                (sn.nnz_per_super()[s] > 0).then(|| of_column[sn.row_idx()[r0] as usize])
-            })
-            .collect();
-        // Subtree sizes (supernodes) and factor entries; a postorder has
-        // every parent after its children and every subtree contiguous.
-        let mut size = vec![1usize; n_super];
-        let mut entries: Vec<usize> = (0..n_super)
-            .map(|s| {
-                let v = sn.col_ptr_for_val();
-                (v[s + 1] - v[s]) as usize
-            })
-            .collect();
-        let mut children: Vec<Vec<usize>> = vec![Vec::new(); n_super];
-        for s in 0..n_super {
-            if let Some(p) = parent[s] {
-                if p <= s {
-                    return Some(sequential);
-                }
-                size[p] += size[s];
-                entries[p] += entries[s];
-                children[p].push(s);
-            }
-        }
-        let root = n_super - 1;
-        if parent[root].is_some() || size[root] != n_super {
-            return Some(sequential); // a forest: no single root chain
-        }
-        let mut b = root;
-        while children[b].len() == 1 {
-            b = children[b][0];
-        }
-        let kids = &children[b];
-        if kids.len() < 2 {
-            return Some(sequential);
-        }
-        // Children's subtrees, consecutive from the first supernode of b's subtree.
-        let mut start = b + 1 - size[b];
-        for &c in kids {
-            if c + 1 - size[c] != start {
-                return Some(sequential);
-            }
-            start = c + 1;
-        }
-        if start != b {
-            return Some(sequential);
-        }
-        // Cut the children into two groups of about equal factor size.
-        let total: usize = kids.iter().map(|&c| entries[c]).sum();
-        // After the first child whose prefix reaches half (never the last).
-        let mut acc = 0;
-        let last = kids.len() - 1;
-        let first_group = kids[..last]
-            .iter()
-            .position(|&c| {
-                acc += entries[c];
-                2 * acc >= total
-            })
-            .unwrap_or(last - 1);
-        let cut = kids[first_group] + 1;
-        // The chain above b has one child per supernode, so b's subtree
-        // starts at supernode 0.
-        debug_assert_eq!(b + 1, size[b]);
-        let column = |s: usize| sn.supernode_begin()[s] as usize;
-        Some(Substitution {
-            parts: [0..cut, cut..b, b..n_super],
-            col_b: column(cut),
-            col_r: column(b),
-            ..sequential
         })
     }
 
     /// Whether the tree was split in two parts (not: a small or forest tree, solved on one thread).
     #[cfg(test)]
     pub(super) fn is_split(&self) -> bool {
-        !self.parts[0].is_empty() && !self.parts[1].is_empty()
+        self.split.is_split()
     }
 
     /// `v ← A⁻¹ v` for `A = Pᵀ L Lᵀ P`, `values` the factor of `symbolic`
@@ -214,8 +238,8 @@ impl Substitution {
             }
             None => x.copy_from_slice(v),
         }
-        let [pa, pb, pr] = self.parts.clone();
-        let (col_b, col_r, parallel_entries) = (self.col_b, self.col_r, self.parallel_entries);
+        let [pa, pb, pr] = self.split.parts.clone();
+        let (col_b, col_r, parallel_entries) = (self.split.col_b, self.split.col_r, self.parallel_entries);
         let [dense_a, dense_b, dense_r] = &mut self.dense;
         let [root_a, root_b] = &mut self.to_root;
         let n_root = n - col_r;
