@@ -177,10 +177,8 @@ impl Default for StokesSettings {
 /// while its iterations over one Stokes solve cost less than `F`. A pair
 /// of triangular solves reads the factor twice (`16 B` per entry) and runs
 /// at memory speed, a factorisation at the sparse flop rate; measured here,
-/// a CG iteration costs a seventh of a factorisation at 64², a twelfth at
-/// 128² and an eighth at 256², so the budget is `F / (12 nnz(L))`
-/// iterations, at most 8: 5 at 64², 8 from 128² up
-/// ([`StokesSolver::reuse_budget`]). A solve that would go over it
+/// a factorisation costs about four CG iterations at every grid size, so
+/// the budget is 4 ([`CG_BUDGET`]). A solve that would go over it
 /// factorises there and then, and the factor serves the following solves.
 ///
 /// A factor that has served CG solves and then fails has drifted (the
@@ -214,18 +212,16 @@ impl Default for FactorReuse {
     }
 }
 
-/// A CG iteration's cost in factorisation flops per factor entry
-/// ([`FactorReuse`]). Measured on this machine, a factorisation against a
-/// CG iteration (one substitution, [`substitution`], and one matrix
-/// product): 64² 4.3 against 0.6 ms (break-even at 7 iterations), 128²
-/// 28 against 2.4 ms (12), 256² 165 against 20 ms (8: the factor no longer
-/// fits the cache). `F / (12 nnz(L))` is 5 at 64² and 9 at 128²; the budget
-/// is capped at [`MAX_CG_BUDGET`] for the large grids, whose substitutions
-/// run at memory speed.
-const CG_FLOPS_PER_FACTOR_ENTRY: f64 = 12.0;
-
-/// The most CG iterations a Stokes solve may spend on the old factor.
-const MAX_CG_BUDGET: usize = 8;
+/// The most CG iterations a Stokes solve may spend on the old factor
+/// ([`FactorReuse`]): what a factorisation costs in CG iterations (one
+/// substitution, [`substitution`], and one matrix product). Measured on
+/// this machine with both on two threads ([`factorisation`]), best of five
+/// alternating rounds: 32² 0.47 against 0.098 ms (4.8 iterations), 64² 2.5
+/// against 0.52 (4.9), 128 × 64 5.6 against 1.19 (4.7), 128² 16.1 against
+/// 4.1 (3.9), 256² 97 against 27 (3.6). The two grow alike with the grid
+/// (the factorisation runs faster on the larger fronts as the substitution
+/// falls to memory speed), so the budget is one number.
+const CG_BUDGET: usize = 4;
 
 /// Most changed matrices factorised without trying CG after failures.
 const MAX_BACKOFF: u32 = 63;
@@ -391,8 +387,6 @@ pub struct StokesSolver {
     failures: u32,
     /// CG solves the current factor has served ([`FactorState::served`]).
     served: u32,
-    /// CG iterations one Stokes solve may spend ([`StokesSolver::reuse_budget`]).
-    reuse_budget: usize,
     /// Largest solution energy `bᵀx` of a CG solve so far (its tolerance's floor).
     energy_reference: f64,
     /// Work buffers of the conjugate gradients.
@@ -630,23 +624,14 @@ impl StokesSolver {
             skip_reuse: 0,
             failures: 0,
             served: 0,
-            reuse_budget: 0,
             energy_reference: 0.0,
             cg: CgBuffers::default(),
             substitution,
             factorisation: None,
             work: SolverWork::default(),
         };
-        solver.reuse_budget = solver.reuse_budget();
         solver.factorisation = Factorisation::new(&solver.symbolic, &solver.pattern, solver.factor_flops());
         Ok(solver)
-    }
-
-    /// CG iterations one Stokes solve may spend, less than a factorisation costs ([`FactorReuse`]):
-    /// `F / (12 nnz(L))`, from 2 to [`MAX_CG_BUDGET`].
-    pub fn reuse_budget(&self) -> usize {
-        let per_iteration = CG_FLOPS_PER_FACTOR_ENTRY * self.factor_nnz() as f64;
-        ((self.factor_flops() / per_iteration) as usize).clamp(2, MAX_CG_BUDGET)
     }
 
     /// The matrix the current factor is of (empty: none yet) and the rest
@@ -936,7 +921,7 @@ impl StokesSolver {
         while it < max_iterations {
             self.pressure_rhs(mesh, coeffs, asm, &solution.pressure, &mut rhs);
             if preconditioned {
-                let left = self.reuse_budget.saturating_sub(stats.cg_iterations);
+                let left = CG_BUDGET.saturating_sub(stats.cg_iterations);
                 let (iterations, converged) = self.conjugate_gradients(&rhs, &solution.velocity, left, it > 0);
                 stats.cg_iterations += iterations;
                 if converged {
@@ -1676,8 +1661,11 @@ mod tests {
         for (nx, nz) in [(32, 32), (64, 64), (128, 64), (128, 128), (256, 256)] {
             let mut solver = factorised_box(nx, nz, false, 1e3);
             let reps = if nx >= 256 { 3 } else { 10 };
-            // best of alternating rounds: two threads, one thread, faer
-            let mut best = [f64::MAX; 3];
+            let m = solver.n_equations;
+            let (mut v, mut kv, mut half) = (vec![1.0; m], vec![0.0; m], Vec::new());
+            // best of alternating rounds: two threads, one thread, faer, a CG
+            // iteration (a substitution and a product)
+            let mut best = [f64::MAX; 4];
             for _ in 0..5 {
                 for (k, threshold) in [0.0, f64::INFINITY].into_iter().enumerate() {
                     solver.factorisation.as_mut().expect("supernodal").parallel_flops = threshold;
@@ -1692,14 +1680,24 @@ mod tests {
                     faer_factorise(&mut solver);
                 }
                 best[2] = best[2].min(t.elapsed().as_secs_f64() / reps as f64);
+                let t = Instant::now();
+                for _ in 0..4 * reps {
+                    solver.multiply(&v, &mut kv, &mut half);
+                    v.copy_from_slice(&kv);
+                    solver.solve_with_factor(&mut v);
+                }
+                best[3] = best[3].min(t.elapsed().as_secs_f64() / (4 * reps) as f64);
             }
             let flops = solver.factor_flops();
             let rate = |t: f64| format!("{:.3} ms ({:.1} GFLOP/s)", t * 1e3, flops / t / 1e9);
             println!(
-                "{nx}×{nz}: two threads {}, one thread {}, faer {}; {} threads in the pool",
+                "{nx}×{nz}: two threads {}, one thread {}, faer {}; CG iteration {:.3} ms ({:.1} per factorisation, F/nnz(L) {:.0}); {} threads",
                 rate(best[0]),
                 rate(best[1]),
                 rate(best[2]),
+                best[3] * 1e3,
+                best[0] / best[3],
+                flops / solver.factor_nnz() as f64,
                 pool.current_num_threads()
             );
         }

@@ -32,7 +32,7 @@ fn compare(scene: &str, overrides: &[&str]) -> (f64, f64, f64, u64, u64) {
 /// §4 visco-elastic compression at 32² over 60 steps: the particles drift,
 /// so every step's matrix differs from the last, by little. Measured: 3
 /// factorisation instead of 30 (33 per mille), 42 CG iterations in all;
-/// the probes agree with the factorising run to 1.2e-12 (the CG tolerance
+/// the probes agree with the factorising run to 7.7e-13 (the CG tolerance
 /// is 1e-12 in the energy norm), and the error against the analytic
 /// solution is the same to seven digits.
 #[test]
@@ -45,7 +45,7 @@ fn drifting_matrices_are_solved_with_the_old_factor() {
         "probe difference {difference:.2e}; analytic error {error_with:.6e} with, {error_without:.6e} without; \
          factorisations {per_mille} per mille; CG iterations {cg}"
     );
-    assert!(difference < 4e-12, "probe difference {difference}");
+    assert!(difference < 2.3e-12, "probe difference {difference}");
     assert!((error_with - error_without).abs() < 1e-6 * error_without);
     assert!(
         per_mille <= 100,
@@ -57,7 +57,7 @@ fn drifting_matrices_are_solved_with_the_old_factor() {
 /// Subduction initiation at 64 × 32 over 40 steps (Picard, yield): the yield scales change the matrix a lot
 /// between iterations, CG fails, and the back-off stops trying. Measured:
 /// as many factorisations as the factorising run (every Picard matrix),
-/// 20 CG iterations wasted in all (one solve's budget is 5), and
+/// 20 CG iterations wasted in all (one solve's budget is 4), and
 /// the same probes (every velocity came from a direct solve).
 #[test]
 fn yielding_matrices_back_off_to_factorising() {
@@ -76,12 +76,12 @@ fn yielding_matrices_back_off_to_factorising() {
 
 /// §4 viscous compression at 64² over 60 steps: the mesh compresses and
 /// the particles cross elements every step, so the factor drifts until CG
-/// needs more than its budget (5 iterations here). A factor that served
+/// needs more than its budget (4 iterations). A factor that served
 /// CG solves and then fails is replaced by the one just factorised, with
-/// no back-off. Measured: 5 factorisations instead of 60 (83 per mille;
+/// no back-off. Measured: 6 factorisations instead of 60 (100 per mille;
 /// with a back-off after every failure, as before, most steps
-/// factorised), 236 CG iterations. The probes agree with the factorising
-/// run's to 5.6e-10 (the pressure; the velocity to 4e-11): the pressure
+/// factorised), 212 CG iterations. The probes agree with the factorising
+/// run's to 8.4e-10 (the pressure): the pressure
 /// iteration stops once the divergence residual is below 1e-8, and the two
 /// runs stop at different iterates within it.
 #[test]
