@@ -337,14 +337,28 @@ fn forward(
         t.resize(m, 0.0);
         let xs = &mut x[c0 - start..c0 - start + w];
         for j in 0..w {
-            let col = &block[j * ld..(j + 1) * ld];
+            let col = &block[j * ld..j * ld + w];
             let xj = xs[j] / col[j];
             xs[j] = xj;
-            for (xi, &l) in xs[j + 1..].iter_mut().zip(&col[j + 1..w]) {
+            for (xi, &l) in xs[j + 1..].iter_mut().zip(&col[j + 1..]) {
                 *xi -= l * xj;
             }
-            for (ti, &l) in t.iter_mut().zip(&col[w..]) {
-                *ti += l * xj;
+        }
+        // t = L₂₁ y_s, four columns at a time: one pass over t per four
+        // columns of L₂₁ instead of one per column.
+        let below = |j: usize| &block[j * ld + w..(j + 1) * ld];
+        let mut j = 0;
+        while j + 4 <= w {
+            let (x0, x1, x2, x3) = (xs[j], xs[j + 1], xs[j + 2], xs[j + 3]);
+            let columns = below(j).iter().zip(below(j + 1)).zip(below(j + 2)).zip(below(j + 3));
+            for (ti, (((&l0, &l1), &l2), &l3)) in t.iter_mut().zip(columns) {
+                *ti += (l0 * x0 + l1 * x1) + (l2 * x2 + l3 * x3);
+            }
+            j += 4;
+        }
+        for (k, &xk) in xs.iter().enumerate().skip(j) {
+            for (ti, &l) in t.iter_mut().zip(below(k)) {
+                *ti += l * xk;
             }
         }
         let split = pattern.partition_point(|&p| (p as usize) < root_start);
@@ -376,16 +390,54 @@ fn backward(
         g.clear();
         g.extend(pattern[..split].iter().map(|&p| x[p as usize - start]));
         g.extend(pattern[split..].iter().map(|&p| root[p as usize - root_start]));
+        // d_j = L₂₁[:, j] · g for every column first (they do not depend on
+        // z_s), four columns at a time: one pass over g per four columns.
+        let m = g.len();
+        g.resize(m + w, 0.0);
+        let (g, d) = g.split_at_mut(m);
+        let below = |j: usize| &block[j * ld + w..(j + 1) * ld];
+        let mut j = 0;
+        while j + 4 <= w {
+            let sums = dot4([below(j), below(j + 1), below(j + 2), below(j + 3)], g);
+            d[j..j + 4].copy_from_slice(&sums);
+            j += 4;
+        }
+        for (k, dk) in d.iter_mut().enumerate().skip(j) {
+            *dk = dot(below(k), g);
+        }
         let c = c0 - start;
         for j in (0..w).rev() {
-            let col = &block[j * ld..(j + 1) * ld];
-            let mut sum = x[c + j] - dot(&col[w..], g);
-            for (i, &l) in col[j + 1..w].iter().enumerate() {
+            let col = &block[j * ld..j * ld + w];
+            let mut sum = x[c + j] - d[j];
+            for (i, &l) in col[j + 1..].iter().enumerate() {
                 sum -= l * x[c + j + 1 + i];
             }
             x[c + j] = sum / col[j];
         }
     }
+}
+
+/// The four dot products `a[k] · b`, two partial sums each, in one pass over `b`.
+#[inline]
+fn dot4(a: [&[f64]; 4], b: &[f64]) -> [f64; 4] {
+    let n = b.len();
+    let pairs = n / 2 * 2;
+    let mut s = [[0.0; 2]; 4];
+    for i in (0..pairs).step_by(2) {
+        let (b0, b1) = (b[i], b[i + 1]);
+        for k in 0..4 {
+            s[k][0] += a[k][i] * b0;
+            s[k][1] += a[k][i + 1] * b1;
+        }
+    }
+    let mut out = [0.0; 4];
+    for k in 0..4 {
+        out[k] = s[k][0] + s[k][1];
+        if pairs < n {
+            out[k] += a[k][pairs] * b[pairs];
+        }
+    }
+    out
 }
 
 /// `a · b` with four partial sums, so that the loop vectorises.
