@@ -1,5 +1,7 @@
 //! The velocity–pressure solve: Q1 velocity, P0 pressure eliminated element by
-//! element, sparse Cholesky (faer) on the velocity system.
+//! element, sparse Cholesky on the velocity system (faer's symbolic analysis
+//! of a nested-dissection ordering; the numeric factorisation and the
+//! substitutions on two threads, [`factorisation`] and [`substitution`]).
 //!
 //! # The discrete problem
 //!
@@ -177,8 +179,10 @@ impl Default for StokesSettings {
 /// while its iterations over one Stokes solve cost less than `F`. A pair
 /// of triangular solves reads the factor twice (`16 B` per entry) and runs
 /// at memory speed, a factorisation at the sparse flop rate; measured here,
-/// a factorisation costs about four CG iterations at every grid size, so
-/// the budget is 4 ([`CG_BUDGET`]). A solve that would go over it
+/// a factorisation costs about four CG iterations up to 256², more beyond
+/// (its flops grow faster than the factor), so the budget is 4 up to 256²
+/// and `F / (40 nnz(L))` beyond ([`StokesSolver::reuse_budget`]: 8 at
+/// 512², 14 at 1024²). A solve that would go over it
 /// factorises there and then, and the factor serves the following solves.
 ///
 /// A factor that has served CG solves and then fails has drifted (the
@@ -212,16 +216,27 @@ impl Default for FactorReuse {
     }
 }
 
-/// The most CG iterations a Stokes solve may spend on the old factor
-/// ([`FactorReuse`]): what a factorisation costs in CG iterations (one
-/// substitution, [`substitution`], and one matrix product). Measured on
-/// this machine with both on two threads ([`factorisation`]), best of five
-/// alternating rounds: 32² 0.47 against 0.098 ms (4.8 iterations), 64² 2.5
-/// against 0.52 (4.9), 128 × 64 5.6 against 1.19 (4.7), 128² 16.1 against
-/// 4.1 (3.9), 256² 97 against 27 (3.6). The two grow alike with the grid
-/// (the factorisation runs faster on the larger fronts as the substitution
-/// falls to memory speed), so the budget is one number.
-const CG_BUDGET: usize = 4;
+/// The fewest CG iterations a Stokes solve may spend on the old factor
+/// ([`FactorReuse`], [`StokesSolver::reuse_budget`]): what a factorisation
+/// costs in CG iterations (one substitution, [`substitution`], and one
+/// matrix product) up to 256². Measured on this machine with both on two
+/// threads ([`factorisation`]), best of five alternating rounds: 32² 0.47
+/// against 0.098 ms (4.8 iterations), 64² 2.5 against 0.52 (4.9), 128 × 64
+/// 5.6 against 1.19 (4.7), 128² 16.1 against 4.1 (3.9), 256² 97 against
+/// 27 (3.6): the factorisation runs faster on the larger fronts while the
+/// substitution falls to memory speed, and the two grow alike.
+const MIN_CG_BUDGET: usize = 4;
+
+/// Beyond 256² both run at their machine rates (the dense flop rate, the
+/// memory bandwidth), and the factorisation's flops `F` outgrow the
+/// factor's entries (`F / nnz(L) ∝ √N` on a 2-D grid): the budget is
+/// `F / (40 nnz(L))` where that is more than [`MIN_CG_BUDGET`]. Measured
+/// in `vepic bench --timing`: a factorisation costs 12 CG iterations at
+/// 512² (`F / nnz(L)` = 340) and 18 at 1024² (599).
+const CG_FLOPS_PER_FACTOR_ENTRY: f64 = 40.0;
+
+/// The most CG iterations a Stokes solve may spend on the old factor.
+const MAX_CG_BUDGET: usize = 16;
 
 /// Most changed matrices factorised without trying CG after failures.
 const MAX_BACKOFF: u32 = 63;
@@ -389,6 +404,8 @@ pub struct StokesSolver {
     served: u32,
     /// Largest solution energy `bᵀx` of a CG solve so far (its tolerance's floor).
     energy_reference: f64,
+    /// CG iterations one Stokes solve may spend ([`StokesSolver::reuse_budget`]).
+    reuse_budget: usize,
     /// Work buffers of the conjugate gradients.
     cg: CgBuffers,
     /// The parallel substitution with the supernodal factor ([`substitution`]).
@@ -594,9 +611,12 @@ impl StokesSolver {
             },
         )
         .map_err(|e| StokesError::Factorisation(format!("{e:?}")))?;
-        // Sequential: on this 2-core machine faer's parallel factorisation was
-        // slower at every size measured (64²: 9.2 ms against 4.8 ms) and its
-        // idle workers slowed the particle passes that follow.
+        // faer's own factorisation and solve (a simplicial factor; the tests'
+        // reference) run sequentially: its parallel factorisation only
+        // splits the small dense kernels and was slower at every size
+        // measured (64²: 9.2 ms against 4.8 ms). The supernodal factor is
+        // factorised and substituted on two threads by `factorisation` and
+        // `substitution` instead, split along the elimination tree.
         let par = Par::Seq;
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
@@ -625,13 +645,23 @@ impl StokesSolver {
             failures: 0,
             served: 0,
             energy_reference: 0.0,
+            reuse_budget: MIN_CG_BUDGET,
             cg: CgBuffers::default(),
             substitution,
             factorisation: None,
             work: SolverWork::default(),
         };
         solver.factorisation = Factorisation::new(&solver.symbolic, &solver.pattern, solver.factor_flops());
+        solver.reuse_budget = solver.reuse_budget();
         Ok(solver)
+    }
+
+    /// CG iterations one Stokes solve may spend, less than a factorisation
+    /// costs ([`FactorReuse`]): `F / (40 nnz(L))`, from [`MIN_CG_BUDGET`]
+    /// to [`MAX_CG_BUDGET`].
+    pub fn reuse_budget(&self) -> usize {
+        let per_iteration = CG_FLOPS_PER_FACTOR_ENTRY * self.factor_nnz() as f64;
+        ((self.factor_flops() / per_iteration) as usize).clamp(MIN_CG_BUDGET, MAX_CG_BUDGET)
     }
 
     /// The matrix the current factor is of (empty: none yet) and the rest
@@ -921,7 +951,7 @@ impl StokesSolver {
         while it < max_iterations {
             self.pressure_rhs(mesh, coeffs, asm, &solution.pressure, &mut rhs);
             if preconditioned {
-                let left = CG_BUDGET.saturating_sub(stats.cg_iterations);
+                let left = self.reuse_budget.saturating_sub(stats.cg_iterations);
                 let (iterations, converged) = self.conjugate_gradients(&rhs, &solution.velocity, left, it > 0);
                 stats.cg_iterations += iterations;
                 if converged {
