@@ -167,8 +167,11 @@ impl Factorisation {
         let (val_b, val_r) = (val[pb.start] as usize, val[pr.start] as usize);
         let (la, rest) = values_l.split_at_mut(val_b);
         let (lb, lr) = rest.split_at_mut(val_r - val_b);
+        // (No second part, as in a tree too small or a forest: no buffer.)
         self.root_updates.clear();
-        self.root_updates.resize(lr.len(), 0.0);
+        if !pb.is_empty() {
+            self.root_updates.resize(lr.len(), 0.0);
+        }
         let [work_a, work_b] = &mut self.work;
         let of_column = &self.of_column;
         let root_updates = &mut self.root_updates;
