@@ -611,8 +611,9 @@ impl StokesSolver {
             },
         )
         .map_err(|e| StokesError::Factorisation(format!("{e:?}")))?;
-        // faer's own factorisation and solve (a simplicial factor; the tests'
-        // reference) run sequentially: its parallel factorisation only
+        // faer's own factorisation and solve (the fallback where
+        // `Factorisation::new` declines, and the tests' reference) run
+        // sequentially: its parallel factorisation only
         // splits the small dense kernels and was slower at every size
         // measured (64²: 9.2 ms against 4.8 ms). The supernodal factor is
         // factorised and substituted on two threads by `factorisation` and
@@ -1590,12 +1591,18 @@ mod tests {
             (64, 64, false, 1e4),
         ] {
             let mut solver = factorised_box(nx, nz, periodic, contrast);
+            // Two threads whatever the size (the default runs small factors on one).
+            let f = solver.factorisation.as_mut().expect("supernodal");
+            f.parallel_flops = 0.0;
+            if nx * nz >= 64 {
+                assert!(f.is_split(), "{nx}×{nz}: the tree was not split");
+            }
+            solver.factorise(&mut StokesStats::default()).expect("factor");
             let ours = factor_entries(&solver);
             faer_factorise(&mut solver);
             let theirs = factor_entries(&solver);
             let scale = theirs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
             let d = ours.iter().zip(&theirs).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-            // measured: 2.2e-16 to 2.7e-15 of the largest entry
             // measured: 1.1e-15 (2 × 1) to 3.0e-13 (40 × 24, contrast 1e6)
             // of the largest entry: the penalty makes the matrix stiff, and
             // the two sum the updates in different orders
@@ -1680,6 +1687,58 @@ mod tests {
             // K stiff)
             assert!(diff <= 6e-11 * scale, "{nx}×{nz}: {diff:e}");
         }
+    }
+
+    /// A matrix that is not positive definite is refused, not factorised
+    /// (nor a panic), wherever the bad entry sits: a negative, an infinite
+    /// or a NaN diagonal entry in a narrow supernode (the scalar loops), in
+    /// a wide one (faer's blocked kernels) and in the root separator's.
+    #[test]
+    fn factorisation_refuses_what_is_not_positive_definite() {
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        let mut solver = factorised_box(40, 24, false, 10.0);
+        let SymbolicCholeskyRaw::Supernodal(sn) = solver.symbolic.raw() else {
+            panic!("supernodal");
+        };
+        let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
+        let width = |s: usize| (end[s] - begin[s]) as usize;
+        let n_super = sn.n_supernodes();
+        let narrow = (0..n_super)
+            .find(|&s| width(s) < factorisation::DENSE_KERNEL_WIDTH)
+            .expect("a narrow supernode");
+        let wide = (0..n_super - 1)
+            .find(|&s| width(s) >= factorisation::DENSE_KERNEL_WIDTH)
+            .expect("a wide supernode");
+        let root = n_super - 1;
+        assert!(width(root) >= factorisation::DENSE_KERNEL_WIDTH);
+        let columns: Vec<usize> = [narrow, wide, root].iter().map(|&s| begin[s] as usize).collect();
+        let fwd: Vec<usize> = solver
+            .symbolic
+            .perm()
+            .expect("ordering")
+            .arrays()
+            .0
+            .iter()
+            .map(|&i| i as usize)
+            .collect();
+        let good = solver.values.clone();
+        for permuted in columns {
+            let c = fwd[permuted];
+            // The diagonal is the first entry of its column (rows ascending, r ≥ c).
+            let k = solver.pattern.col_ptr()[c] as usize;
+            assert_eq!(solver.pattern.row_idx()[k] as usize, c);
+            for bad in [-1.0, f64::INFINITY, f64::NAN] {
+                solver.values.clone_from(&good);
+                solver.values[k] = bad * good[k].abs();
+                let result = solver.factorise(&mut StokesStats::default());
+                assert!(
+                    matches!(result, Err(StokesError::NotPositiveDefinite)),
+                    "column {permuted} set to {bad}: {result:?}"
+                );
+            }
+        }
+        solver.values.clone_from(&good);
+        solver.factorise(&mut StokesStats::default()).expect("the good matrix");
     }
 
     /// Times the two-part factorisation against faer's:

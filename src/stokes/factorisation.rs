@@ -84,12 +84,18 @@ struct Work {
 /// tall) go to faer's blocked dense kernels, narrower ones to the plain
 /// loops below, whose call costs nothing. Measured (two threads, 128²,
 /// best of five): 2: 13.6, 4: 11.4, 8: 12.3, 16: 15.3, 32: 23.1 ms.
-const DENSE_KERNEL_WIDTH: usize = 4;
+pub(super) const DENSE_KERNEL_WIDTH: usize = 4;
 
 /// Factorisations of fewer flops run the two subtrees one after the other.
 const PARALLEL_FLOPS: f64 = 2e6;
 
 impl Factorisation {
+    /// Whether the tree was split in two parts (a test's check).
+    #[cfg(test)]
+    pub(super) fn is_split(&self) -> bool {
+        self.split.is_split()
+    }
+
     /// The maps for `symbolic`, the factorisation of the lower-triangle
     /// pattern `pattern`; `None` for a simplicial factorisation or a factor
     /// whose values cannot be indexed by `u32`.
@@ -331,7 +337,8 @@ fn factor_panel(panel: &mut [f64], w: usize, ld: usize, stack: &mut MemBuffer) -
         let (left, right) = panel.split_at_mut((j + 1) * ld);
         let column = &mut left[j * ld..];
         let d = column[j];
-        if d.is_nan() || d <= 0.0 {
+        // Not positive, NaN or infinite (as faer's kernels refuse it).
+        if !(d > 0.0 && d.is_finite()) {
             return Err(());
         }
         let diagonal = d.sqrt();
