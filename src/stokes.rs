@@ -1528,6 +1528,17 @@ mod tests {
         solver
     }
 
+    /// The grids the factorisation and the substitution are checked on
+    /// against faer: `(nx, nz, periodic, viscosity contrast)`: free slip,
+    /// periodic, a long box, contrasts to 1e6, and one too small to split.
+    const GRIDS: &[(usize, usize, bool, f64)] = &[
+        (2, 1, false, 1.0),
+        (8, 6, false, 1e3),
+        (40, 24, false, 1e6),
+        (32, 8, true, 1e2),
+        (96, 12, false, 1.0),
+    ];
+
     /// `v ← K⁻¹ v` by faer's own (sequential) solve with the solver's factor.
     fn faer_solve(solver: &mut StokesSolver, v: &mut [f64]) {
         let m = v.len();
@@ -1582,14 +1593,7 @@ mod tests {
     #[test]
     fn factorisation_matches_faer() {
         let pool = crate::threads::stepping_pool().expect("pool");
-        for (nx, nz, periodic, contrast) in [
-            (2, 1, false, 1.0),
-            (8, 6, false, 1e3),
-            (40, 24, false, 1e6),
-            (32, 8, true, 1e2),
-            (96, 12, false, 1.0),
-            (64, 64, false, 1e4),
-        ] {
+        for &(nx, nz, periodic, contrast) in GRIDS.iter().chain(&[(64, 64, false, 1e4)]) {
             let mut solver = factorised_box(nx, nz, periodic, contrast);
             // Two threads whatever the size (the default runs small factors on one).
             let f = solver.factorisation.as_mut().expect("supernodal");
@@ -1639,13 +1643,7 @@ mod tests {
     /// splits (free slip, periodic, a long box) and on one too small to.
     #[test]
     fn substitution_matches_faer_solve() {
-        for (nx, nz, periodic, contrast) in [
-            (2, 1, false, 1.0),
-            (8, 6, false, 1e3),
-            (40, 24, false, 1e6),
-            (32, 8, true, 1e2),
-            (96, 12, false, 1.0),
-        ] {
+        for &(nx, nz, periodic, contrast) in GRIDS {
             let mut solver = factorised_box(nx, nz, periodic, contrast);
             let split = solver.substitution.as_ref().expect("supernodal").is_split();
             if nx * nz >= 64 {

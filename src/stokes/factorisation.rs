@@ -52,7 +52,7 @@ use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 use faer::{Accum, MatMut, MatRef, Par};
 
 use super::StokesError;
-use super::substitution::TreeSplit;
+use super::substitution::{Own, TreeSplit};
 
 /// The factorisation's precomputed maps and its work buffers, for one
 /// symbolic factorisation and one matrix pattern ([`Factorisation::new`]).
@@ -182,7 +182,7 @@ impl Factorisation {
         let of_column = &self.of_column;
         let root_updates = &mut self.root_updates;
         let part_a = || {
-            let r = factor_part(sn, of_column, pa, Block { own: la, start: 0 }, lr, val_r, work_a);
+            let r = factor_part(sn, of_column, pa, Own { x: la, start: 0 }, lr, val_r, work_a);
             clean_upper_state();
             r
         };
@@ -191,7 +191,7 @@ impl Factorisation {
                 sn,
                 of_column,
                 pb,
-                Block { own: lb, start: val_b },
+                Own { x: lb, start: val_b },
                 root_updates,
                 val_r,
                 work_b,
@@ -216,7 +216,7 @@ impl Factorisation {
             sn,
             of_column,
             pr,
-            Block { own: lr, start: val_r },
+            Own { x: lr, start: val_r },
             &mut [],
             n_values,
             work_a,
@@ -232,12 +232,6 @@ fn supernode_pattern(sn: &SymbolicSupernodalCholesky<u32>, s: usize) -> &[u32] {
     &sn.row_idx()[r0..r0 + sn.nnz_per_super()[s] as usize]
 }
 
-/// A part's own values: the factor's values from position `start` on.
-struct Block<'a> {
-    own: &'a mut [f64],
-    start: usize,
-}
-
 /// Factorises the supernodes `range` in order, whose values are `own`'s:
 /// updates to supernodes beyond the range are subtracted from `root` (the
 /// values from position `root_start` on), all others from `own`.
@@ -245,12 +239,12 @@ fn factor_part(
     sn: &SymbolicSupernodalCholesky<u32>,
     of_column: &[u32],
     range: Range<usize>,
-    block: Block<'_>,
+    block: Own<'_>,
     root: &mut [f64],
     root_start: usize,
     work: &mut Work,
 ) -> Result<(), StokesError> {
-    let Block { own, start } = block;
+    let Own { x: own, start } = block;
     let (begin, end, val) = (sn.supernode_begin(), sn.supernode_end(), sn.col_ptr_for_val());
     let Work {
         update,

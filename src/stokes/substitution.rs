@@ -311,10 +311,12 @@ fn join(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
     }
 }
 
-/// The columns a part substitutes: `x[i]` is column `start + i`.
-struct Own<'a> {
-    x: &'a mut [f64],
-    start: usize,
+/// The entries a part owns of a vector: `x[i]` is entry `start + i` (here
+/// the columns a part substitutes; in [`super::factorisation`] the factor
+/// values a part factorises).
+pub(super) struct Own<'a> {
+    pub(super) x: &'a mut [f64],
+    pub(super) start: usize,
 }
 
 /// Forward substitution over the supernodes `range`, whose columns are
