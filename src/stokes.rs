@@ -1745,7 +1745,7 @@ mod tests {
     #[ignore]
     fn factorisation_timing() {
         let pool = crate::threads::stepping_pool().expect("pool");
-        for (nx, nz) in [(32, 32), (64, 64), (128, 64), (128, 128), (256, 256)] {
+        for (nx, nz) in [(16, 16), (32, 32), (64, 64), (128, 64), (128, 128), (256, 256)] {
             let mut solver = factorised_box(nx, nz, false, 1e3);
             let reps = if nx >= 256 { 3 } else { 10 };
             let m = solver.n_equations;

@@ -86,7 +86,11 @@ struct Work {
 /// best of five): 2: 13.6, 4: 11.4, 8: 12.3, 16: 15.3, 32: 23.1 ms.
 pub(super) const DENSE_KERNEL_WIDTH: usize = 4;
 
-/// Factorisations of fewer flops run the two subtrees one after the other.
+/// Factorisations of fewer flops run the two subtrees one after the other
+/// (the same sums in the same order). The smallest grid measured, 32²
+/// (5 MFLOP), already gains from the second thread: 0.39–0.47 against
+/// 0.46–0.55 ms, best of five in three runs; at 16² (0.6 MFLOP) it does
+/// not: 0.076–0.113 against 0.074–0.108 ms in three runs.
 const PARALLEL_FLOPS: f64 = 2e6;
 
 impl Factorisation {
