@@ -1057,22 +1057,9 @@ impl StokesSolver {
     fn factorise(&mut self, stats: &mut StokesStats) -> Result<(), StokesError> {
         let t = Instant::now();
         self.factored_values.clear();
-        if let Some(f) = &mut self.factorisation {
-            f.factorise(&self.symbolic, &self.values, &mut self.l_values)?;
-        } else {
-            let a = SparseColMatRef::new(self.pattern.as_ref(), &self.values);
-            let stack = MemStack::new(&mut self.workspace);
-            self.symbolic
-                .factorize_numeric_llt(
-                    &mut self.l_values,
-                    a,
-                    Side::Lower,
-                    Default::default(),
-                    self.par,
-                    stack,
-                    Default::default(),
-                )
-                .map_err(|_| StokesError::NotPositiveDefinite)?;
+        match &mut self.factorisation {
+            Some(f) => f.factorise(&self.symbolic, &self.values, &mut self.l_values)?,
+            None => self.factorise_with_faer()?,
         }
         self.factored_values.clone_from(&self.values);
         self.served = 0;
@@ -1085,10 +1072,35 @@ impl StokesSolver {
     /// ([`substitution`]), or faer's solve for a simplicial factor.
     fn solve_with_factor(&mut self, v: &mut [f64]) {
         self.work.triangular_solves += 1;
-        if let Some(sub) = &mut self.substitution {
-            sub.solve_in_place(&self.symbolic, &self.l_values, v);
-            return;
+        match &mut self.substitution {
+            Some(sub) => sub.solve_in_place(&self.symbolic, &self.l_values, v),
+            None => self.solve_with_faer(v),
         }
+    }
+
+    /// faer's own numeric factorisation of the current matrix into the
+    /// factor's buffers: the fallback where [`Factorisation::new`]
+    /// declines, and the tests' reference.
+    fn factorise_with_faer(&mut self) -> Result<(), StokesError> {
+        let a = SparseColMatRef::new(self.pattern.as_ref(), &self.values);
+        let stack = MemStack::new(&mut self.workspace);
+        self.symbolic
+            .factorize_numeric_llt(
+                &mut self.l_values,
+                a,
+                Side::Lower,
+                Default::default(),
+                self.par,
+                stack,
+                Default::default(),
+            )
+            .map(|_| ())
+            .map_err(|_| StokesError::NotPositiveDefinite)
+    }
+
+    /// `v ← K₀⁻¹ v` by faer's own (sequential) solve: the fallback for a
+    /// simplicial factor, and the tests' reference.
+    fn solve_with_faer(&mut self, v: &mut [f64]) {
         let llt = LltRef::new(&self.symbolic, &self.l_values);
         let stack = MemStack::new(&mut self.workspace);
         let mat = MatMut::from_column_major_slice_mut(v, self.n_equations, 1);
@@ -1539,31 +1551,14 @@ mod tests {
         (96, 12, false, 1.0),
     ];
 
-    /// `v ← K⁻¹ v` by faer's own (sequential) solve with the solver's factor.
-    fn faer_solve(solver: &mut StokesSolver, v: &mut [f64]) {
-        let m = v.len();
-        let llt = LltRef::new(&solver.symbolic, &solver.l_values);
-        let stack = MemStack::new(&mut solver.workspace);
-        llt.solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(v, m, 1), Par::Seq, stack);
-    }
-
-    /// faer's own (sequential, left-looking) numeric factorisation of the
-    /// solver's current matrix into its factor values.
-    fn faer_factorise(solver: &mut StokesSolver) {
-        let a = SparseColMatRef::new(solver.pattern.as_ref(), &solver.values);
-        let stack = MemStack::new(&mut solver.workspace);
-        solver
-            .symbolic
-            .factorize_numeric_llt(
-                &mut solver.l_values,
-                a,
-                Side::Lower,
-                Default::default(),
-                Par::Seq,
-                stack,
-                Default::default(),
-            )
-            .expect("faer factorisation");
+    /// `max |K (K₀⁻¹ b) − b|`: the residual of a solve with the solver's
+    /// factor, in its current matrix.
+    fn solve_residual(solver: &mut StokesSolver, b: &[f64]) -> f64 {
+        let mut x = b.to_vec();
+        solver.solve_with_factor(&mut x);
+        let mut kx = vec![0.0; b.len()];
+        solver.multiply(&x, &mut kx, &mut Vec::new());
+        kx.iter().zip(b).fold(0.0f64, |a, (p, q)| a.max((p - q).abs()))
     }
 
     /// The entries of the solver's supernodal factor: each supernode's
@@ -1603,7 +1598,7 @@ mod tests {
             }
             solver.factorise(&mut StokesStats::default()).expect("factor");
             let ours = factor_entries(&solver);
-            faer_factorise(&mut solver);
+            solver.factorise_with_faer().expect("faer factorisation");
             let theirs = factor_entries(&solver);
             let scale = theirs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
             let d = ours.iter().zip(&theirs).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
@@ -1614,16 +1609,9 @@ mod tests {
             // As accurate: the residual of a solve with either factor.
             let m = solver.n_equations;
             let b: Vec<f64> = (0..m).map(|i| ((i * 53) % 97) as f64 / 97.0 - 0.5).collect();
-            let residual = |solver: &mut StokesSolver| {
-                let mut x = b.clone();
-                solver.solve_with_factor(&mut x);
-                let mut kx = vec![0.0; m];
-                solver.multiply(&x, &mut kx, &mut Vec::new());
-                kx.iter().zip(&b).fold(0.0f64, |a, (p, q)| a.max((p - q).abs()))
-            };
-            let with_faer = residual(&mut solver);
+            let with_faer = solve_residual(&mut solver, &b);
             solver.factorise(&mut StokesStats::default()).expect("factor");
-            let with_ours = residual(&mut solver);
+            let with_ours = solve_residual(&mut solver, &b);
             // measured: 0.5 to 1.15 × faer's
             assert!(
                 with_ours <= 2.5 * with_faer,
@@ -1654,7 +1642,7 @@ mod tests {
             let mut ours = b.clone();
             solver.solve_with_factor(&mut ours);
             let mut theirs = b.clone();
-            faer_solve(&mut solver, &mut theirs);
+            solver.solve_with_faer(&mut theirs);
             let scale = theirs.iter().fold(0.0f64, |a, x| a.max(x.abs()));
             let diff = ours.iter().zip(&theirs).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
             // measured: 3.2e-16 to 3.2e-15 of the largest component (the
@@ -1674,12 +1662,8 @@ mod tests {
             assert_eq!(parallel, nx > 6, "{nx}×{nz}: {} entries", solver.matrix_nnz());
             let m = solver.n_equations;
             let b: Vec<f64> = (0..m).map(|i| ((i * 53) % 97) as f64 / 97.0 - 0.5).collect();
-            let mut x = b.clone();
-            solver.solve_with_factor(&mut x);
-            let mut kx = vec![0.0; m];
-            solver.multiply(&x, &mut kx, &mut Vec::new());
             let scale = b.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            let diff = kx.iter().zip(&b).fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+            let diff = solve_residual(&mut solver, &b);
             // measured: 4.8e-12 at 6 × 4 and 2.0e-11 at 64 × 48 of the
             // largest entry of b (the penalty, 1e4 × the viscosity, makes
             // K stiff)
@@ -1739,6 +1723,15 @@ mod tests {
         solver.factorise(&mut StokesStats::default()).expect("the good matrix");
     }
 
+    /// Seconds per call of `f` over `reps` calls (the timing tests' unit).
+    fn per_call(reps: usize, mut f: impl FnMut()) -> f64 {
+        let t = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        t.elapsed().as_secs_f64() / reps as f64
+    }
+
     /// Times the two-part factorisation against faer's:
     /// `cargo test --release --lib factorisation_timing -- --ignored --nocapture`.
     #[test]
@@ -1756,24 +1749,17 @@ mod tests {
             for _ in 0..5 {
                 for (k, threshold) in [0.0, f64::INFINITY].into_iter().enumerate() {
                     solver.factorisation.as_mut().expect("supernodal").parallel_flops = threshold;
-                    let t = Instant::now();
-                    for _ in 0..reps {
-                        solver.factorise(&mut StokesStats::default()).expect("factor");
-                    }
-                    best[k] = best[k].min(t.elapsed().as_secs_f64() / reps as f64);
+                    let t = per_call(reps, || solver.factorise(&mut StokesStats::default()).expect("factor"));
+                    best[k] = best[k].min(t);
                 }
-                let t = Instant::now();
-                for _ in 0..reps {
-                    faer_factorise(&mut solver);
-                }
-                best[2] = best[2].min(t.elapsed().as_secs_f64() / reps as f64);
-                let t = Instant::now();
-                for _ in 0..4 * reps {
+                let t = per_call(reps, || solver.factorise_with_faer().expect("faer factorisation"));
+                best[2] = best[2].min(t);
+                let t = per_call(4 * reps, || {
                     solver.multiply(&v, &mut kv, &mut half);
                     v.copy_from_slice(&kv);
                     solver.solve_with_factor(&mut v);
-                }
-                best[3] = best[3].min(t.elapsed().as_secs_f64() / (4 * reps) as f64);
+                });
+                best[3] = best[3].min(t);
             }
             let flops = solver.factor_flops();
             let rate = |t: f64| format!("{:.3} ms ({:.1} GFLOP/s)", t * 1e3, flops / t / 1e9);
@@ -1806,17 +1792,9 @@ mod tests {
             for _ in 0..5 {
                 for (k, threshold) in [0, usize::MAX].into_iter().enumerate() {
                     solver.substitution.as_mut().expect("supernodal").parallel_entries = threshold;
-                    let t = Instant::now();
-                    for _ in 0..reps {
-                        solver.solve_with_factor(&mut v);
-                    }
-                    best[k] = best[k].min(t.elapsed().as_secs_f64() / reps as f64);
+                    best[k] = best[k].min(per_call(reps, || solver.solve_with_factor(&mut v)));
                 }
-                let t = Instant::now();
-                for _ in 0..reps {
-                    faer_solve(&mut solver, &mut v);
-                }
-                best[2] = best[2].min(t.elapsed().as_secs_f64() / reps as f64);
+                best[2] = best[2].min(per_call(reps, || solver.solve_with_faer(&mut v)));
             }
             let bytes = 2.0 * 8.0 * solver.factor_nnz() as f64;
             let rate = |t: f64| format!("{:.3} ms ({:.1} GB/s)", t * 1e3, bytes / t / 1e9);

@@ -52,7 +52,7 @@ use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 use faer::{Accum, MatMut, MatRef, Par};
 
 use super::StokesError;
-use super::substitution::{Own, TreeSplit};
+use super::substitution::{Own, TreeSplit, supernode_pattern};
 
 /// The factorisation's precomputed maps and its work buffers, for one
 /// symbolic factorisation and one matrix pattern ([`Factorisation::new`]).
@@ -228,12 +228,6 @@ impl Factorisation {
         clean_upper_state();
         r
     }
-}
-
-/// The rows of supernode `s` below its diagonal block.
-fn supernode_pattern(sn: &SymbolicSupernodalCholesky<u32>, s: usize) -> &[u32] {
-    let r0 = sn.col_ptr_for_row_idx()[s] as usize;
-    &sn.row_idx()[r0..r0 + sn.nnz_per_super()[s] as usize]
 }
 
 /// Factorises the supernodes `range` in order, whose values are `own`'s:

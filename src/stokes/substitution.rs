@@ -86,10 +86,7 @@ impl TreeSplit {
             of_column[b as usize..e as usize].fill(s);
         }
         let parent: Vec<Option<usize>> = (0..n_super)
-            .map(|s| {
-                let r0 = sn.col_ptr_for_row_idx()[s] as usize;
-                (sn.nnz_per_super()[s] > 0).then(|| of_column[sn.row_idx()[r0] as usize])
-            })
+            .map(|s| supernode_pattern(sn, s).first().map(|&r| of_column[r as usize]))
             .collect();
         // Subtree sizes (supernodes) and factor entries; a postorder has
         // every parent after its children and every subtree contiguous.
@@ -189,14 +186,19 @@ struct Supernode<'a> {
 
 fn supernode<'a>(sn: &'a SymbolicSupernodalCholesky<u32>, values: &'a [f64], s: usize) -> Supernode<'a> {
     let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
-    let r0 = sn.col_ptr_for_row_idx()[s] as usize;
     let val = sn.col_ptr_for_val();
     Supernode {
         c0: begin[s] as usize,
         w: (end[s] - begin[s]) as usize,
-        pattern: &sn.row_idx()[r0..r0 + sn.nnz_per_super()[s] as usize],
+        pattern: supernode_pattern(sn, s),
         block: &values[val[s] as usize..val[s + 1] as usize],
     }
+}
+
+/// The rows of supernode `s` below its diagonal block.
+pub(super) fn supernode_pattern(sn: &SymbolicSupernodalCholesky<u32>, s: usize) -> &[u32] {
+    let r0 = sn.col_ptr_for_row_idx()[s] as usize;
+    &sn.row_idx()[r0..r0 + sn.nnz_per_super()[s] as usize]
 }
 
 impl Substitution {
