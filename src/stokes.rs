@@ -408,6 +408,9 @@ pub struct StokesSolver {
     reuse_budget: usize,
     /// Work buffers of the conjugate gradients.
     cg: CgBuffers,
+    /// A simplicial factor's `K₀⁻¹ r`, from [`StokesSolver::precondition_forward`]
+    /// to [`StokesSolver::precondition_backward`].
+    simplicial_z: Vec<f64>,
     /// The parallel substitution with the supernodal factor ([`substitution`]).
     substitution: Option<Substitution>,
     /// The parallel numeric factorisation into the supernodal factor ([`factorisation`]).
@@ -423,9 +426,11 @@ pub struct SolverWork {
     pub factorisations: u64,
     /// Conjugate-gradient iterations with an old factor ([`FactorReuse`]).
     pub cg_iterations: u64,
-    /// Pairs of triangular solves with the factor (direct solves and CG
-    /// preconditioner applications).
-    pub triangular_solves: u64,
+    /// Passes over the factor: forward (`L y = b`) and back (`Lᵀ x = y`)
+    /// substitutions, two for a direct solve and for each CG preconditioner
+    /// application but the last of a solve, which stops after its forward
+    /// half ([`StokesSolver::precondition_forward`]).
+    pub factor_passes: u64,
 }
 
 impl SolverWork {
@@ -434,7 +439,7 @@ impl SolverWork {
         SolverWork {
             factorisations: self.factorisations - earlier.factorisations,
             cg_iterations: self.cg_iterations - earlier.cg_iterations,
-            triangular_solves: self.triangular_solves - earlier.triangular_solves,
+            factor_passes: self.factor_passes - earlier.factor_passes,
         }
     }
 }
@@ -648,6 +653,7 @@ impl StokesSolver {
             energy_reference: 0.0,
             reuse_budget: MIN_CG_BUDGET,
             cg: CgBuffers::default(),
+            simplicial_z: Vec::new(),
             substitution,
             factorisation: None,
             work: SolverWork::default(),
@@ -1071,10 +1077,46 @@ impl StokesSolver {
     /// `v ← K₀⁻¹ v` with the factor: the two-part substitution
     /// ([`substitution`]), or faer's solve for a simplicial factor.
     fn solve_with_factor(&mut self, v: &mut [f64]) {
-        self.work.triangular_solves += 1;
+        self.work.factor_passes += 2;
         match &mut self.substitution {
             Some(sub) => sub.solve_in_place(&self.symbolic, &self.l_values, v),
             None => self.solve_with_faer(v),
+        }
+    }
+
+    /// The forward half of CG's preconditioner `z = K₀⁻¹ r`, `y = L⁻¹ P r`
+    /// ([`Substitution::forward_in_place`]); returns `rᵀ z = ‖y‖²`. CG stops
+    /// on that number, so the solve's last backward half, whose `z` only
+    /// the next iteration would use, is never read. For a simplicial
+    /// factor (faer's solve, not split) the whole `z` is computed here and
+    /// [`StokesSolver::precondition_backward`] hands it over.
+    fn precondition_forward(&mut self, r: &[f64]) -> f64 {
+        match &mut self.substitution {
+            Some(sub) => {
+                self.work.factor_passes += 1;
+                sub.forward_in_place(&self.symbolic, &self.l_values, r)
+            }
+            None => {
+                let mut z = std::mem::take(&mut self.simplicial_z);
+                z.clear();
+                z.extend_from_slice(r);
+                self.work.factor_passes += 2;
+                self.solve_with_faer(&mut z);
+                let rz = dot(r, &z);
+                self.simplicial_z = z;
+                rz
+            }
+        }
+    }
+
+    /// `z = K₀⁻¹ r` for the `r` of the last [`StokesSolver::precondition_forward`].
+    fn precondition_backward(&mut self, z: &mut [f64]) {
+        match &mut self.substitution {
+            Some(sub) => {
+                self.work.factor_passes += 1;
+                sub.backward_into(&self.symbolic, &self.l_values, z);
+            }
+            None => z.copy_from_slice(&self.simplicial_z),
         }
     }
 
@@ -1137,9 +1179,7 @@ impl StokesSolver {
         for ((r, &bi), &kx) in cg.r.iter_mut().zip(b).zip(&cg.q) {
             *r = bi - kx;
         }
-        cg.z.copy_from_slice(&cg.r);
-        self.solve_with_factor(&mut cg.z);
-        let mut rz = dot(&cg.r, &cg.z);
+        let mut rz = self.precondition_forward(&cg.r);
         // Converged when the error is small against the solution, in the
         // energy norm (`xᵀ K x = bᵀ x` at the iterate: no extra triangular
         // solve), and, for a `correction` (the pressure iteration's later
@@ -1166,8 +1206,10 @@ impl StokesSolver {
         let mut result = None;
         if rz == 0.0 || (!correction && converged(rz, &cg.x)) {
             result = Some(0); // the start solves it (or b = 0)
+        } else {
+            self.precondition_backward(&mut cg.z);
+            cg.p.copy_from_slice(&cg.z);
         }
-        cg.p.copy_from_slice(&cg.z);
         let mut k = 0;
         while result.is_none() && k < max_iterations {
             k += 1;
@@ -1181,13 +1223,15 @@ impl StokesSolver {
                 cg.x[i] += alpha * cg.p[i];
                 cg.r[i] -= alpha * cg.q[i];
             }
-            cg.z.copy_from_slice(&cg.r);
-            self.solve_with_factor(&mut cg.z);
-            let rz_new = dot(&cg.r, &cg.z);
+            let rz_new = self.precondition_forward(&cg.r);
             if converged(rz_new, &cg.x) {
                 result = Some(k);
                 break;
             }
+            if k == max_iterations {
+                break; // over the budget: the next direction is not needed
+            }
+            self.precondition_backward(&mut cg.z);
             let beta = rz_new / rz;
             rz = rz_new;
             for (p, &z) in cg.p.iter_mut().zip(&cg.z) {
@@ -1648,6 +1692,16 @@ mod tests {
             // measured: 3.2e-16 to 3.2e-15 of the largest component (the
             // most at 96 × 12)
             assert!(diff <= 1e-14 * scale, "{nx}×{nz}: {diff:e} of {scale:e}");
+            // The forward half alone gives CG's stopping number
+            // `bᵀ K⁻¹ b = ‖L⁻¹ P b‖²`, here against `bᵀ` faer's full solve.
+            // measured: 0 to 1.05e-15 relative (the most at 40 × 24)
+            let energy = solver.precondition_forward(&b);
+            let reference = dot(&b, &theirs);
+            let rel = (energy - reference).abs() / reference.abs();
+            assert!(
+                rel <= 3e-15,
+                "{nx}×{nz}: ‖L⁻¹Pb‖² {energy:e} against bᵀK⁻¹b {reference:e}"
+            );
         }
     }
 

@@ -32,11 +32,11 @@ const COMPRESSION: &str = include_str!("../../scenes/compression-viscous.toml");
 /// coordinates and write the weight (24 B).
 pub const PARTICLE_BYTES_PER_STEP: f64 = 26.0 + 32.0 + 36.0 + 24.0;
 
-/// Bytes one pair of triangular solves reads per factor entry: the value
-/// (8 B), once forward and once backward. The supernodal factor keeps one
+/// Bytes one pass over the factor (a forward or a back substitution) reads
+/// per factor entry: the value (8 B). The supernodal factor keeps one
 /// row index per supernode row, shared by all its columns, so the indices
 /// add a few per cent at most and are left out of the floor.
-pub const TRIANGULAR_BYTES_PER_ENTRY: f64 = 2.0 * 8.0;
+pub const FACTOR_PASS_BYTES_PER_ENTRY: f64 = 8.0;
 
 /// One row of the bench table.
 #[derive(Clone, Debug)]
@@ -48,12 +48,13 @@ pub struct BenchRow {
     pub factor_flops: f64,
     /// Medians over the timed steps.
     pub times: StageTimes,
-    /// Mean factorisations and pairs of triangular solves per timed step.
+    /// Mean factorisations and passes over the factor (forward or back
+    /// substitutions) per timed step.
     pub factorisations: f64,
-    pub triangular_solves: f64,
+    pub factor_passes: f64,
     /// The solve's floor (assembly + factorisation + solve): the step's
-    /// factorisations at the dense flop rate plus its triangular solves'
-    /// bytes at the copy bandwidth.
+    /// factorisations at the dense flop rate plus its passes over the
+    /// factor at the copy bandwidth.
     pub solve_floor_s: f64,
     /// The step's floor: the particle passes' bytes plus the solve's floor.
     pub floor_s: f64,
@@ -118,13 +119,13 @@ pub fn time_resolution(
     let mut model = Model::new(s.spec)?;
     let mut samples: Vec<StageTimes> = Vec::new();
     let mut error: Option<f64> = None;
-    let (mut factorisations, mut triangular_solves) = (0u64, 0u64);
+    let (mut factorisations, mut factor_passes) = (0u64, 0u64);
     for k in 0..warmup + steps {
         let r = model.step().with_context(|| format!("bench at {n}²"))?;
         if k >= warmup {
             samples.push(r.times);
             factorisations += r.linear.factorisations;
-            triangular_solves += r.linear.triangular_solves;
+            factor_passes += r.linear.factor_passes;
             if let (Some(a), Some(v)) = (
                 r.analytic.iter().flatten().next(),
                 r.analytic.iter().position(Option::is_some),
@@ -138,9 +139,9 @@ pub fn time_resolution(
     let (equations, _, factor_nnz) = model.system_size();
     let factor_flops = model.factor_flops();
     let per_step = |count: u64| count as f64 / steps.max(1) as f64;
-    let (factorisations, triangular_solves) = (per_step(factorisations), per_step(triangular_solves));
+    let (factorisations, factor_passes) = (per_step(factorisations), per_step(factor_passes));
     let solve_floor_s = factorisations * factor_flops / rates.1
-        + triangular_solves * factor_nnz as f64 * TRIANGULAR_BYTES_PER_ENTRY / rates.0;
+        + factor_passes * factor_nnz as f64 * FACTOR_PASS_BYTES_PER_ENTRY / rates.0;
     let floor_s = model.swarm().len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + solve_floor_s;
     Ok(BenchRow {
         resolution: n,
@@ -150,7 +151,7 @@ pub fn time_resolution(
         factor_flops,
         times,
         factorisations,
-        triangular_solves,
+        factor_passes,
         solve_floor_s,
         floor_s,
         peak_memory: sweep::proc_status_bytes("VmHWM:"),
@@ -208,7 +209,7 @@ pub fn run_bench(
         rows.push(time_resolution(&scene, n, per_cell, warmup, steps, rates)?);
     }
     let mut csv = format!(
-        "resolution,particles,equations,factor_nnz,factor_mflop,factorisations_per_step,triangular_solves_per_step{},total_ms,assembly_factorisation_solve_ms,solve_floor_ms,floor_ms,ratio_to_floor,peak_memory_mib,max_rel_error\n",
+        "resolution,particles,equations,factor_nnz,factor_mflop,factorisations_per_step,factor_passes_per_step{},total_ms,assembly_factorisation_solve_ms,solve_floor_ms,floor_ms,ratio_to_floor,peak_memory_mib,max_rel_error\n",
         Stage::header(",", "_ms")
     );
     let stage_columns: String = Stage::ALL.iter().map(|s| format!(" | {} ms", s.label())).collect();
@@ -217,8 +218,8 @@ pub fn run_bench(
          (15 after 3; 4 after 2 from 512² up).\n\
          Machine: {threads} threads, copy bandwidth {bandwidth:.2} GB/s, dense Cholesky {flops:.2} GFLOP/s.\n\
          A+F+S = assembly + factorisation + solve; its floor is the step's factorisations at the dense rate \
-         plus its triangular solves' bytes at the copy bandwidth. Peak: resident memory while the resolution ran.\n\n\
-         | elements | particles | equations | nnz(L) | MFLOP | factorisations | triangular solves{stage_columns} | **total ms** | A+F+S ms | A+F+S floor ms | × A+F+S floor | floor ms | × floor | peak MiB | max rel. error |\n\
+         plus its passes over the factor (forward or back substitutions) at the copy bandwidth. Peak: resident memory while the resolution ran.\n\n\
+         | elements | particles | equations | nnz(L) | MFLOP | factorisations | factor passes{stage_columns} | **total ms** | A+F+S ms | A+F+S floor ms | × A+F+S floor | floor ms | × floor | peak MiB | max rel. error |\n\
          |---|---|---|---|---|---|---|{dashes}---|---|---|---|---|---|---|---|\n",
         title = scene.title,
         threads = rayon::current_num_threads(),
@@ -242,7 +243,7 @@ pub fn run_bench(
             r.factor_nnz,
             r.factor_flops / 1e6,
             r.factorisations,
-            r.triangular_solves,
+            r.factor_passes,
             t.cells_ms(",", 3),
             1e3 * t.total,
             1e3 * solve_s,
@@ -259,7 +260,7 @@ pub fn run_bench(
             r.factor_nnz,
             r.factor_flops / 1e6,
             r.factorisations,
-            r.triangular_solves,
+            r.factor_passes,
             t.cells_ms(" | ", 2),
             1e3 * t.total,
             1e3 * solve_s,

@@ -224,8 +224,19 @@ impl Substitution {
     }
 
     /// `v ← A⁻¹ v` for `A = Pᵀ L Lᵀ P`, `values` the factor of `symbolic`
-    /// (the factorisation this split was built for).
+    /// (the factorisation this split was built for): [`Self::forward_in_place`]
+    /// then [`Self::backward_into`].
     pub(super) fn solve_in_place(&mut self, symbolic: &SymbolicCholesky<u32>, values: &[f64], v: &mut [f64]) {
+        self.forward_in_place(symbolic, values, v);
+        self.backward_into(symbolic, values, v);
+    }
+
+    /// The forward half of a solve: `y = L⁻¹ P b` for `b = v`, kept in the
+    /// work vector for [`Self::backward_into`]. Returns `‖y‖²`, which is
+    /// `bᵀ A⁻¹ b` (`A⁻¹ = Pᵀ L⁻ᵀ L⁻¹ P`, so `bᵀ A⁻¹ b = (L⁻¹ P b)ᵀ (L⁻¹ P b)`):
+    /// the preconditioned residual norm CG stops on, known before the
+    /// backward half is read.
+    pub(super) fn forward_in_place(&mut self, symbolic: &SymbolicCholesky<u32>, values: &[f64], v: &[f64]) -> f64 {
         let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
             unreachable!("a Substitution is built for supernodal factors only");
         };
@@ -247,34 +258,37 @@ impl Substitution {
         let n_root = n - col_r;
         let (xa, rest) = x.split_at_mut(col_b);
         let (xb, xr) = rest.split_at_mut(col_r - col_b);
-
-        // L y = P b.
         root_a.clear();
         root_a.resize(n_root, 0.0);
         root_b.clear();
         root_b.resize(n_root, 0.0);
         join(
             values.len() >= parallel_entries,
-            || forward(sn, values, pa.clone(), Own { x: xa, start: 0 }, root_a, col_r, dense_a),
-            || {
-                forward(
-                    sn,
-                    values,
-                    pb.clone(),
-                    Own { x: xb, start: col_b },
-                    root_b,
-                    col_r,
-                    dense_b,
-                )
-            },
+            || forward(sn, values, pa, Own { x: xa, start: 0 }, root_a, col_r, dense_a),
+            || forward(sn, values, pb, Own { x: xb, start: col_b }, root_b, col_r, dense_b),
         );
         for ((x, a), b) in xr.iter_mut().zip(root_a.iter()).zip(root_b.iter()) {
             *x -= a;
             *x -= b;
         }
-        forward(sn, values, pr.clone(), Own { x: xr, start: col_r }, &mut [], n, dense_r);
+        forward(sn, values, pr, Own { x: xr, start: col_r }, &mut [], n, dense_r);
+        dot(x, x)
+    }
 
-        // Lᵀ z = y.
+    /// The backward half of a solve after [`Self::forward_in_place`]:
+    /// `z = L⁻ᵀ y`, and `v = Pᵀ z`.
+    pub(super) fn backward_into(&mut self, symbolic: &SymbolicCholesky<u32>, values: &[f64], v: &mut [f64]) {
+        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
+            unreachable!("a Substitution is built for supernodal factors only");
+        };
+        let x = &mut self.permuted;
+        let n = x.len();
+        debug_assert_eq!(n, v.len(), "backward_into follows forward_in_place of the same size");
+        let [pa, pb, pr] = self.split.parts.clone();
+        let (col_b, col_r, parallel_entries) = (self.split.col_b, self.split.col_r, self.parallel_entries);
+        let [dense_a, dense_b, dense_r] = &mut self.dense;
+        let (xa, rest) = x.split_at_mut(col_b);
+        let (xb, xr) = rest.split_at_mut(col_r - col_b);
         backward(sn, values, pr, Own { x: xr, start: col_r }, &[], n, dense_r);
         let xr = &*xr;
         join(
@@ -282,7 +296,6 @@ impl Substitution {
             || backward(sn, values, pa, Own { x: xa, start: 0 }, xr, col_r, dense_a),
             || backward(sn, values, pb, Own { x: xb, start: col_b }, xr, col_r, dense_b),
         );
-
         match symbolic.perm() {
             Some(perm) => {
                 for (&xi, &f) in x.iter().zip(perm.arrays().0) {

@@ -32,9 +32,10 @@ fn compare(scene: &str, overrides: &[&str]) -> (f64, f64, f64, u64, u64) {
 /// §4 visco-elastic compression at 32² over 60 steps: the particles drift,
 /// so every step's matrix differs from the last, by little. Measured: 3
 /// factorisation instead of 30 (33 per mille), 42 CG iterations in all;
-/// the probes agree with the factorising run to 7.7e-13 (the CG tolerance
-/// is 1e-12 in the energy norm), and the error against the analytic
-/// solution is the same to seven digits.
+/// the probes agree with the factorising run to 1.76e-12 (2.13e-12 with
+/// CG's stopping number taken from a full substitution instead of the
+/// forward half; the CG tolerance is 1e-12 in the energy norm), and the
+/// error against the analytic solution is the same to seven digits.
 #[test]
 fn drifting_matrices_are_solved_with_the_old_factor() {
     let (difference, error_with, error_without, per_mille, cg) = compare(
@@ -45,7 +46,7 @@ fn drifting_matrices_are_solved_with_the_old_factor() {
         "probe difference {difference:.2e}; analytic error {error_with:.6e} with, {error_without:.6e} without; \
          factorisations {per_mille} per mille; CG iterations {cg}"
     );
-    assert!(difference < 2.3e-12, "probe difference {difference}");
+    assert!(difference < 5e-12, "probe difference {difference}");
     assert!((error_with - error_without).abs() < 1e-6 * error_without);
     assert!(
         per_mille <= 100,
@@ -80,8 +81,9 @@ fn yielding_matrices_back_off_to_factorising() {
 /// CG solves and then fails is replaced by the one just factorised, with
 /// no back-off. Measured: 6 factorisations instead of 60 (100 per mille;
 /// with a back-off after every failure, as before, most steps
-/// factorised), 212 CG iterations. The probes agree with the factorising
-/// run's to 8.4e-10 (the pressure): the pressure
+/// factorised), 213 CG iterations. The probes agree with the factorising
+/// run's to 5.6e-10 (the pressure; 9.4e-10 before CG stopped on the
+/// forward half of a substitution): the pressure
 /// iteration stops once the divergence residual is below 1e-8, and the two
 /// runs stop at different iterates within it.
 #[test]
