@@ -394,6 +394,7 @@ impl Checkpoint {
                 .into_iter()
                 .map(|c| c as usize)
                 .collect(),
+            scratch: Default::default(),
         };
         let tx = f64s("tracers/x")?;
         let tz = f64s("tracers/z")?;

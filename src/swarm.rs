@@ -121,6 +121,44 @@ pub struct Swarm {
     pub history: History,
     /// Particles of element `e` are `cell_start[e] .. cell_start[e + 1]`.
     pub cell_start: Vec<usize>,
+    /// Buffers the sort and population control write into, kept between
+    /// steps (not model state: a clone starts without them).
+    pub scratch: Scratch,
+}
+
+/// The work buffers of [`Swarm::relocate`] and [`Swarm::control_population`].
+///
+/// Both rebuild every per-particle column in a new order. Gathered into a
+/// fresh vector each time, every column cost its size in page faults: at
+/// 1024² (16.7 M particles, 134 MB a column) the kernel zeroing the new
+/// pages was a third of the step's time. Here a column is gathered into a
+/// kept buffer of its type and the two are swapped, so the old column is
+/// the buffer for the next one.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    f64s: Vec<f64>,
+    u32s: Vec<u32>,
+    u16s: Vec<u16>,
+    /// The new order (or source) of the particles.
+    order: Vec<usize>,
+    /// The relocation's new element and local coordinates, before sorting.
+    element: Vec<u32>,
+    xi: Vec<f64>,
+    eta: Vec<f64>,
+}
+
+impl Clone for Scratch {
+    fn clone(&self) -> Self {
+        Scratch::default()
+    }
+}
+
+/// `column ← column[order]`, written into `spare` (which then holds the
+/// old column: the next gather's buffer).
+fn permute<T: Copy + Send + Sync>(column: &mut Vec<T>, order: &[usize], spare: &mut Vec<T>) {
+    spare.clear();
+    spare.par_extend(order.par_iter().map(|&i| column[i]));
+    std::mem::swap(column, spare);
 }
 
 /// A new particle: its position, its local coordinates in its element and
@@ -248,9 +286,21 @@ impl Swarm {
     /// re-sorts the swarm by element. Returns how many left the box.
     pub fn relocate(&mut self, mesh: &Mesh) -> usize {
         let n = self.len();
-        let mut element = vec![u32::MAX; n];
-        let mut xi = vec![0.0; n];
-        let mut eta = vec![0.0; n];
+        let Scratch {
+            f64s,
+            u32s,
+            u16s,
+            order,
+            element,
+            xi,
+            eta,
+        } = &mut self.scratch;
+        for (v, none) in [(&mut *xi, 0.0), (&mut *eta, 0.0)] {
+            v.clear();
+            v.resize(n, none);
+        }
+        element.clear();
+        element.resize(n, u32::MAX);
         let xs = &mut self.x;
         let zs = &self.z;
         xs.par_iter_mut()
@@ -268,7 +318,7 @@ impl Swarm {
         let n_el = mesh.n_elements();
         let mut start = vec![0usize; n_el + 1];
         let mut left = 0;
-        for &e in &element {
+        for &e in element.iter() {
             if e == u32::MAX {
                 left += 1;
             } else {
@@ -278,7 +328,8 @@ impl Swarm {
         for e in 0..n_el {
             start[e + 1] += start[e];
         }
-        let mut order = vec![0usize; n - left];
+        order.clear();
+        order.resize(n - left, 0);
         let mut next = start.clone();
         for (p, &e) in element.iter().enumerate() {
             if e != u32::MAX {
@@ -288,22 +339,29 @@ impl Swarm {
         }
         let sorted = order.iter().enumerate().all(|(i, &p)| i == p);
         if !sorted || left > 0 {
-            self.x = gather(&self.x, &order);
-            self.z = gather(&self.z, &order);
-            self.material = gather(&self.material, &order);
-            self.weight = gather(&self.weight, &order);
+            for column in [&mut self.x, &mut self.z, &mut self.weight] {
+                permute(column, order, f64s);
+            }
+            permute(&mut self.material, order, u16s);
             for c in self.history.columns_mut() {
                 if !c.is_empty() {
-                    *c = gather(c, &order);
+                    permute(c, order, f64s);
                 }
             }
-            self.element = gather(&element, &order);
-            self.xi = gather(&xi, &order);
-            self.eta = gather(&eta, &order);
+            // The new locations, in the new order, over the old ones.
+            let gather_into = |out: &mut Vec<f64>, from: &[f64]| {
+                out.clear();
+                out.par_extend(order.par_iter().map(|&i| from[i]));
+            };
+            gather_into(&mut self.xi, xi);
+            gather_into(&mut self.eta, eta);
+            u32s.clear();
+            u32s.par_extend(order.par_iter().map(|&i| element[i]));
+            std::mem::swap(&mut self.element, u32s);
         } else {
-            self.element = element;
-            self.xi = xi;
-            self.eta = eta;
+            std::mem::swap(&mut self.element, element);
+            std::mem::swap(&mut self.xi, xi);
+            std::mem::swap(&mut self.eta, eta);
         }
         self.cell_start = start;
         left
@@ -342,7 +400,8 @@ impl Swarm {
             .collect();
         // Rebuild, still sorted by element: untouched elements are copied as
         // they are, a planned one gets its kept and new particles.
-        let mut keep: Vec<usize> = Vec::with_capacity(self.len());
+        let mut keep = std::mem::take(&mut self.scratch.order);
+        keep.clear();
         let mut added: Vec<(usize, u32, NewParticle)> = Vec::new(); // (position in output, element, particle)
         let mut cell_start = Vec::with_capacity(n_el + 1);
         cell_start.push(0);
@@ -367,18 +426,18 @@ impl Swarm {
         for &(pos, _, particle) in &added {
             source[pos] = particle.source;
         }
-        self.x = gather(&self.x, &source);
-        self.z = gather(&self.z, &source);
-        self.xi = gather(&self.xi, &source);
-        self.eta = gather(&self.eta, &source);
-        self.element = gather(&self.element, &source);
-        self.material = gather(&self.material, &source);
-        self.weight = gather(&self.weight, &source);
+        let Scratch { f64s, u32s, u16s, .. } = &mut self.scratch;
+        for column in [&mut self.x, &mut self.z, &mut self.xi, &mut self.eta, &mut self.weight] {
+            permute(column, &source, f64s);
+        }
+        permute(&mut self.element, &source, u32s);
+        permute(&mut self.material, &source, u16s);
         for c in self.history.columns_mut() {
             if !c.is_empty() {
-                *c = gather(c, &source);
+                permute(c, &source, f64s);
             }
         }
+        self.scratch.order = source;
         // Each added particle copied its source; its own place and location:
         let reference = self.history.has_reference_height();
         for &(pos, e, particle) in &added {
@@ -690,10 +749,6 @@ pub fn sub_grid(n: usize, hx: f64, hz: f64) -> (usize, usize) {
     let kx = ((n as f64 * ratio).sqrt().round() as usize).clamp(1, n);
     let kz = n.div_ceil(kx);
     (kx, kz)
-}
-
-fn gather<T: Copy + Send + Sync>(v: &[T], order: &[usize]) -> Vec<T> {
-    order.par_iter().map(|&i| v[i]).collect()
 }
 
 /// A small deterministic generator for jittered layouts (SplitMix64, Steele et al. 2014).
