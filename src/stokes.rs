@@ -170,15 +170,17 @@ impl Default for StokesSettings {
 /// Why it works: the preconditioned operator is `L⁻¹ K L⁻ᵀ = I + L⁻¹ ΔK L⁻ᵀ`.
 /// Between steps the particles drift a little (their viscosity moments
 /// change, their mean does not), so `ΔK` is small and CG converges in one
-/// to three iterations, each one matrix product and one pair of triangular
-/// solves.
+/// to three iterations, each one matrix product and one substitution (a
+/// forward and a back pass over the factor).
 ///
 /// When it pays: a direct solve costs a factorisation `F` (flops, `Σ c_j²`)
-/// plus one pair of triangular solves per pressure iteration; CG costs the
-/// same triangular solves plus one more pair per CG iteration. So CG wins
-/// while its iterations over one Stokes solve cost less than `F`. A pair
-/// of triangular solves reads the factor twice (`16 B` per entry) and runs
-/// at memory speed, a factorisation at the sparse flop rate; measured here,
+/// plus one substitution (two passes) per pressure iteration; a CG solve of
+/// `k` iterations costs `2k + 1` passes and `k + 1` products, since it stops
+/// on `rᵀK₀⁻¹r = ‖L⁻¹Pr‖²` after the forward pass of its last
+/// preconditioner application ([`StokesSolver::precondition_forward`]). So
+/// CG wins while its iterations over one Stokes solve cost less than `F`.
+/// A pass reads the factor once (`8 B` per entry) and runs at memory speed,
+/// a factorisation at the sparse flop rate; measured here,
 /// a factorisation costs about four CG iterations up to 256², more beyond
 /// (its flops grow faster than the factor), so the budget is 4 up to 256²
 /// and `F / (40 nnz(L))` beyond ([`StokesSolver::reuse_budget`]: 8 at
@@ -427,9 +429,11 @@ pub struct SolverWork {
     /// Conjugate-gradient iterations with an old factor ([`FactorReuse`]).
     pub cg_iterations: u64,
     /// Passes over the factor: forward (`L y = b`) and back (`Lᵀ x = y`)
-    /// substitutions, two for a direct solve and for each CG preconditioner
-    /// application but the last of a solve, which stops after its forward
-    /// half ([`StokesSolver::precondition_forward`]).
+    /// substitutions. Two for a direct solve and for each CG preconditioner
+    /// application, except where CG stops after a forward pass (it has
+    /// converged or spent its budget: one pass,
+    /// [`StokesSolver::precondition_forward`]); a simplicial factor (faer's
+    /// solve) always counts two.
     pub factor_passes: u64,
 }
 

@@ -857,6 +857,89 @@ mod tests {
         );
     }
 
+    /// Every column travels with its particle through the sort (with
+    /// particles leaving the box) and population control, twice over, so the
+    /// second pass gathers into the buffers the first left: each particle
+    /// carries its number in `τ_xx` and functions of it in the other
+    /// columns, and its element and local coordinates are where the mesh
+    /// locates it.
+    #[test]
+    fn sort_and_population_control_keep_every_column_with_its_particle() {
+        let mesh = Mesh::uniform(6, 4, [0.0, 1.5], [0.0, 1.0], false);
+        let mut s = Swarm::regular(&mesh, 16, 0.3, 7);
+        s.enable_history(true, true, true);
+        // Where particle `id` is put, a scrambled place (some outside the box).
+        let place = |id: usize, round: usize| {
+            let t = (id * 7919 + round * 104_729) as f64;
+            // crowded to the left (x ∝ u²), sparse to the right
+            (1.7 * (t * 0.618_034).fract().powi(2) - 0.1, (t * 0.414_214).fract())
+        };
+        let tag = |s: &mut Swarm, round: usize| {
+            for p in 0..s.len() {
+                let id = p + 1000 * round;
+                let (x, z) = place(id, round);
+                s.x[p] = x;
+                s.z[p] = z;
+                s.material[p] = (id % 7) as u16;
+                s.weight[p] = 3.0 * id as f64;
+                let h = &mut s.history;
+                h.tau_xx[p] = id as f64;
+                for (k, c) in [&mut h.tau_xz, &mut h.spin, &mut h.pressure, &mut h.plastic_strain]
+                    .into_iter()
+                    .enumerate()
+                {
+                    c[p] = (k + 2) as f64 * id as f64;
+                }
+                h.plastic_fraction[p] = -(id as f64);
+            }
+        };
+        // Whether particle `p` is the one its tag says, with every column.
+        let intact = |s: &Swarm, p: usize, round: usize| {
+            let id = s.history.tau_xx[p] as usize;
+            let h = &s.history;
+            (s.x[p], s.z[p]) == place(id, round)
+                && s.material[p] == (id % 7) as u16
+                && h.tau_xz[p] == 2.0 * id as f64
+                && h.spin[p] == 3.0 * id as f64
+                && h.pressure[p] == 4.0 * id as f64
+                && h.plastic_strain[p] == 5.0 * id as f64
+                && h.plastic_fraction[p] == -(id as f64)
+        };
+        let located = |s: &Swarm| {
+            assert_eq!(s.cell_start.last().copied(), Some(s.len()));
+            for e in 0..mesh.n_elements() {
+                for p in s.cell_start[e]..s.cell_start[e + 1] {
+                    let loc = mesh.locate(s.x[p], s.z[p]).expect("in the box");
+                    assert_eq!((loc.element, loc.xi, loc.eta), (e, s.xi[p], s.eta[p]), "particle {p}");
+                    assert_eq!(s.element[p] as usize, e, "particle {p}");
+                }
+            }
+        };
+        let pop = Population {
+            target: 16,
+            min: 12,
+            max: 20,
+        };
+        for round in 0..2 {
+            tag(&mut s, round);
+            let outside = (0..s.len()).filter(|&p| mesh.locate(s.x[p], s.z[p]).is_none()).count();
+            let before = s.len();
+            let left = s.relocate(&mesh);
+            assert!(outside > 0);
+            assert_eq!((left, s.len()), (outside, before - outside));
+            located(&s);
+            assert!((0..s.len()).all(|p| intact(&s, p, round) && s.weight[p] == 3.0 * s.history.tau_xx[p]));
+            let rep = s.control_population(&mesh, pop);
+            assert!(rep.added > 0 && rep.removed > 0, "{rep:?}");
+            located(&s);
+            // The kept particles are whole; an added one copied its source's
+            // columns but has its own place.
+            let kept = (0..s.len()).filter(|&p| intact(&s, p, round)).count();
+            assert_eq!(kept, s.len() - rep.added);
+            assert_eq!(s.len(), before - outside - rep.removed + rep.added);
+        }
+    }
+
     /// The reference height travels with its particle through the sort, and
     /// a particle added by population control takes its neighbour's
     /// displacement (not its reference height).
