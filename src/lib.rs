@@ -22,6 +22,7 @@ pub mod expression;
 pub mod geometry;
 pub mod history;
 pub mod material;
+pub mod memory;
 pub mod mesh;
 pub mod model;
 pub mod nonlinear;

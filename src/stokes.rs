@@ -634,6 +634,7 @@ impl StokesSolver {
         ]);
         let workspace = MemBuffer::try_new(req).map_err(|_| StokesError::OutOfMemory)?;
         let l_values = vec![0.0; symbolic.len_val()];
+        crate::memory::advise_huge_pages(&l_values);
         let substitution = Substitution::new(&symbolic);
         let mut solver = StokesSolver {
             equation,
