@@ -1846,11 +1846,14 @@ mod tests {
             let m = solver.n_equations;
             let mut v: Vec<f64> = (0..m).map(|i| (i % 7) as f64).collect();
             let reps = if n >= 256 { 10 } else { 40 };
-            // best of alternating rounds: two threads, one thread, faer
-            let mut best = [f64::MAX; 3];
+            // best of alternating rounds: two threads, one thread, faer, two
+            // threads without prefetching
+            let mut best = [f64::MAX; 4];
+            let prefetch = solver.substitution.as_ref().expect("supernodal").prefetch_ahead;
             for _ in 0..5 {
-                for (k, threshold) in [0, usize::MAX].into_iter().enumerate() {
-                    solver.substitution.as_mut().expect("supernodal").parallel_entries = threshold;
+                for (k, threshold, ahead) in [(0, 0, prefetch), (1, usize::MAX, prefetch), (3, 0, 0)] {
+                    let sub = solver.substitution.as_mut().expect("supernodal");
+                    (sub.parallel_entries, sub.prefetch_ahead) = (threshold, ahead);
                     best[k] = best[k].min(per_call(reps, || solver.solve_with_factor(&mut v)));
                 }
                 best[2] = best[2].min(per_call(reps, || solver.solve_with_faer(&mut v)));
@@ -1858,10 +1861,12 @@ mod tests {
             let bytes = 2.0 * 8.0 * solver.factor_nnz() as f64;
             let rate = |t: f64| format!("{:.3} ms ({:.1} GB/s)", t * 1e3, bytes / t / 1e9);
             println!(
-                "{n}²: two threads {}, one thread {}, faer {}; {} threads in the pool",
+                "{n}²: two threads {}, one thread {}, faer {}; without prefetching {} ({} B ahead); {} threads in the pool",
                 rate(best[0]),
                 rate(best[1]),
                 rate(best[2]),
+                rate(best[3]),
+                prefetch,
                 pool.current_num_threads()
             );
         }

@@ -169,6 +169,9 @@ pub(super) struct Substitution {
     split: TreeSplit,
     /// Factors with fewer entries are substituted on one thread ([`PARALLEL_ENTRIES`]).
     pub(super) parallel_entries: usize,
+    /// How far ahead of the supernode being read a pass prefetches the
+    /// factor, in bytes (0: not at all; [`PREFETCH_AHEAD`]).
+    pub(super) prefetch_ahead: usize,
     permuted: Vec<f64>,
     /// Per part: the dense temporary, and the updates of `A` or `B` to `R`'s rows.
     dense: [Vec<f64>; 3],
@@ -211,6 +214,11 @@ impl Substitution {
         Some(Substitution {
             split: TreeSplit::new(sn),
             parallel_entries: PARALLEL_ENTRIES,
+            prefetch_ahead: if symbolic.len_val() >= PREFETCH_ENTRIES {
+                PREFETCH_AHEAD
+            } else {
+                0
+            },
             permuted: Vec::new(),
             dense: Default::default(),
             to_root: Default::default(),
@@ -253,6 +261,7 @@ impl Substitution {
         }
         let [pa, pb, pr] = self.split.parts.clone();
         let (col_b, col_r, parallel_entries) = (self.split.col_b, self.split.col_r, self.parallel_entries);
+        let ahead = self.prefetch_ahead;
         let [dense_a, dense_b, dense_r] = &mut self.dense;
         let [root_a, root_b] = &mut self.to_root;
         let n_root = n - col_r;
@@ -264,14 +273,32 @@ impl Substitution {
         root_b.resize(n_root, 0.0);
         join(
             values.len() >= parallel_entries,
-            || forward(sn, values, pa, Own { x: xa, start: 0 }, root_a, col_r, dense_a),
-            || forward(sn, values, pb, Own { x: xb, start: col_b }, root_b, col_r, dense_b),
+            || forward(sn, (values, ahead), pa, Own { x: xa, start: 0 }, root_a, col_r, dense_a),
+            || {
+                forward(
+                    sn,
+                    (values, ahead),
+                    pb,
+                    Own { x: xb, start: col_b },
+                    root_b,
+                    col_r,
+                    dense_b,
+                )
+            },
         );
         for ((x, a), b) in xr.iter_mut().zip(root_a.iter()).zip(root_b.iter()) {
             *x -= a;
             *x -= b;
         }
-        forward(sn, values, pr, Own { x: xr, start: col_r }, &mut [], n, dense_r);
+        forward(
+            sn,
+            (values, ahead),
+            pr,
+            Own { x: xr, start: col_r },
+            &mut [],
+            n,
+            dense_r,
+        );
         dot(x, x)
     }
 
@@ -286,15 +313,16 @@ impl Substitution {
         debug_assert_eq!(n, v.len(), "backward_into follows forward_in_place of the same size");
         let [pa, pb, pr] = self.split.parts.clone();
         let (col_b, col_r, parallel_entries) = (self.split.col_b, self.split.col_r, self.parallel_entries);
+        let ahead = self.prefetch_ahead;
         let [dense_a, dense_b, dense_r] = &mut self.dense;
         let (xa, rest) = x.split_at_mut(col_b);
         let (xb, xr) = rest.split_at_mut(col_r - col_b);
-        backward(sn, values, pr, Own { x: xr, start: col_r }, &[], n, dense_r);
+        backward(sn, (values, ahead), pr, Own { x: xr, start: col_r }, &[], n, dense_r);
         let xr = &*xr;
         join(
             values.len() >= parallel_entries,
-            || backward(sn, values, pa, Own { x: xa, start: 0 }, xr, col_r, dense_a),
-            || backward(sn, values, pb, Own { x: xb, start: col_b }, xr, col_r, dense_b),
+            || backward(sn, (values, ahead), pa, Own { x: xa, start: 0 }, xr, col_r, dense_a),
+            || backward(sn, (values, ahead), pb, Own { x: xb, start: col_b }, xr, col_r, dense_b),
         );
         match symbolic.perm() {
             Some(perm) => {
@@ -315,6 +343,51 @@ impl Substitution {
 /// against 2.9–3.4 ms, 256² (13 M) 14–19 against 27–30 ms: waking the
 /// second thread pays from a few hundred thousand entries.
 const PARALLEL_ENTRIES: usize = 250_000;
+
+/// How far ahead the passes prefetch the factor (bytes), and from what
+/// factor size. A pass streams the factor once, supernode after supernode
+/// in storage order (backwards for the back substitution), but one core
+/// read it at 8–9 GB/s at 256² against the 24–25 GB/s that two copying
+/// threads move: the hardware prefetcher stops at each 4 KiB boundary and
+/// keeps too few lines in flight. Asking for the factor this far ahead
+/// (one `prefetcht0` per 64-byte line, each line once), measured with
+/// `substitution_timing`, two threads, best of five: 256² 12.3–14.3 →
+/// 9.3–10.1 ms (4 KiB ahead: 12.3; 16 KiB: 11.6–12.2; 32 KiB: 10.6–11.6;
+/// 128 KiB: 9.7–10.0; 256 KiB: 9.8–10.7; 1 MiB: 11.0–11.3). In the step
+/// (viscous compression, alternating runs) A+F+S at 256² 86–99 → 80–84 ms
+/// in five runs each. At 128² (22 MB) it depends on the neighbours: on a
+/// loaded machine 15.0–18.3 → 14.5–14.8 ms, on a quiet one 12.1–13.8 →
+/// 14.6–15.2 ms, where the factor stays in the cache between passes and
+/// the prefetches only cost their instructions; the subduction step at
+/// 128 × 64 (1.3 M entries, substituted just after its factorisation)
+/// went 6.2–6.5 → 6.4–7.1 ms. So only factors beyond 64 MB, which no
+/// cache here holds, are prefetched.
+const PREFETCH_AHEAD: usize = 64 << 10;
+const PREFETCH_ENTRIES: usize = 8 << 20;
+
+/// The byte offset of `part` in `whole` (a subslice of it).
+fn byte_offset(whole: &[f64], part: &[f64]) -> usize {
+    part.as_ptr() as usize - whole.as_ptr() as usize
+}
+
+/// Asks for the cache lines of `values` in the byte range `bytes` (no
+/// effect on the result; nothing off x86-64).
+#[inline]
+fn prefetch(values: &[f64], bytes: Range<usize>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let base = values.as_ptr().cast::<i8>();
+        for byte in (bytes.start & !63..bytes.end).step_by(64) {
+            // SAFETY: a prefetch is a hint that never faults or changes
+            // memory; the address stays inside `values` (`bytes` lies within
+            // its length, rounded down to a line start).
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(byte)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (values, bytes);
+}
 
 /// Runs `a` and `b`, on two threads when `parallel`.
 fn join(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
@@ -339,7 +412,7 @@ pub(super) struct Own<'a> {
 /// `root_start`), all others to `own`.
 fn forward(
     sn: &SymbolicSupernodalCholesky<u32>,
-    values: &[f64],
+    (values, ahead): (&[f64], usize),
     range: Range<usize>,
     own: Own<'_>,
     root: &mut [f64],
@@ -347,9 +420,17 @@ fn forward(
     t: &mut Vec<f64>,
 ) {
     let Own { x, start } = own;
+    let mut prefetched = 0; // bytes of `values` asked for so far
     for s in range {
         let Supernode { c0, w, pattern, block } = supernode(sn, values, s);
         let (m, ld) = (pattern.len(), w + pattern.len());
+        if ahead > 0 {
+            // The supernodes lie in `values` in the order this pass reads them.
+            let end = byte_offset(values, block) + 8 * block.len();
+            let to = (end + ahead).min(8 * values.len());
+            prefetch(values, prefetched.max(end)..to);
+            prefetched = prefetched.max(to);
+        }
         t.clear();
         t.resize(m, 0.0);
         let xs = &mut x[c0 - start..c0 - start + w];
@@ -392,7 +473,7 @@ fn forward(
 /// are `own`'s; rows from `root_start` on are read from `root`.
 fn backward(
     sn: &SymbolicSupernodalCholesky<u32>,
-    values: &[f64],
+    (values, ahead): (&[f64], usize),
     range: Range<usize>,
     own: Own<'_>,
     root: &[f64],
@@ -400,8 +481,16 @@ fn backward(
     g: &mut Vec<f64>,
 ) {
     let Own { x, start } = own;
+    let mut prefetched = usize::MAX; // bytes of `values` from here on asked for
     for s in range.rev() {
         let Supernode { c0, w, pattern, block } = supernode(sn, values, s);
+        if ahead > 0 {
+            // Backwards through `values`, as this pass reads the supernodes.
+            let begin = byte_offset(values, block);
+            let from = begin.saturating_sub(ahead);
+            prefetch(values, from..prefetched.min(begin));
+            prefetched = prefetched.min(from);
+        }
         let ld = w + pattern.len();
         let split = pattern.partition_point(|&p| (p as usize) < root_start);
         g.clear();
