@@ -1,4 +1,5 @@
-//! Transparent huge pages for the Cholesky factor.
+//! Transparent huge pages for the Cholesky factor, and software prefetch
+//! for the passes that stream it.
 //!
 //! A step at 256² reads its 105 MB factor ten times (forward and back
 //! substitutions). With 4 KiB pages every 4 KiB of it is a TLB entry, of
@@ -28,6 +29,26 @@ pub fn advise_huge_pages<T>(v: &[T]) {
     }
     #[cfg(not(target_os = "linux"))]
     let _ = v;
+}
+
+/// Asks for the cache lines of `v` in the byte range `bytes` (no effect
+/// on anything but timing; nothing off x86-64).
+#[inline]
+pub fn prefetch<T>(v: &[T], bytes: std::ops::Range<usize>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let base = v.as_ptr().cast::<i8>();
+        let end = bytes.end.min(std::mem::size_of_val(v));
+        for byte in (bytes.start & !63..end).step_by(64) {
+            // SAFETY: a prefetch is a hint that never faults or changes
+            // memory; the address stays inside `v` (`bytes` is cut to its
+            // length and its start rounded down to a line).
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(byte)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (v, bytes);
 }
 
 /// The size of a huge page on x86-64 and most arm64 kernels.

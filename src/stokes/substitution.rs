@@ -370,25 +370,6 @@ fn byte_offset(whole: &[f64], part: &[f64]) -> usize {
     part.as_ptr() as usize - whole.as_ptr() as usize
 }
 
-/// Asks for the cache lines of `values` in the byte range `bytes` (no
-/// effect on the result; nothing off x86-64).
-#[inline]
-fn prefetch(values: &[f64], bytes: Range<usize>) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let base = values.as_ptr().cast::<i8>();
-        for byte in (bytes.start & !63..bytes.end).step_by(64) {
-            // SAFETY: a prefetch is a hint that never faults or changes
-            // memory; the address stays inside `values` (`bytes` lies within
-            // its length, rounded down to a line start).
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(byte)) };
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (values, bytes);
-}
-
 /// Runs `a` and `b`, on two threads when `parallel`.
 fn join(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
     if parallel {
@@ -428,7 +409,7 @@ fn forward(
             // The supernodes lie in `values` in the order this pass reads them.
             let end = byte_offset(values, block) + 8 * block.len();
             let to = (end + ahead).min(8 * values.len());
-            prefetch(values, prefetched.max(end)..to);
+            crate::memory::prefetch(values, prefetched.max(end)..to);
             prefetched = prefetched.max(to);
         }
         t.clear();
@@ -488,7 +469,7 @@ fn backward(
             // Backwards through `values`, as this pass reads the supernodes.
             let begin = byte_offset(values, block);
             let from = begin.saturating_sub(ahead);
-            prefetch(values, from..prefetched.min(begin));
+            crate::memory::prefetch(values, from..prefetched.min(begin));
             prefetched = prefetched.min(from);
         }
         let ld = w + pattern.len();
