@@ -410,9 +410,6 @@ pub struct StokesSolver {
     reuse_budget: usize,
     /// Work buffers of the conjugate gradients.
     cg: CgBuffers,
-    /// A simplicial factor's `K₀⁻¹ r`, from [`StokesSolver::precondition_forward`]
-    /// to [`StokesSolver::precondition_backward`].
-    simplicial_z: Vec<f64>,
     /// The parallel substitution with the supernodal factor ([`substitution`]).
     substitution: Option<Substitution>,
     /// The parallel numeric factorisation into the supernodal factor ([`factorisation`]).
@@ -658,7 +655,6 @@ impl StokesSolver {
             energy_reference: 0.0,
             reuse_budget: MIN_CG_BUDGET,
             cg: CgBuffers::default(),
-            simplicial_z: Vec::new(),
             substitution,
             factorisation: None,
             work: SolverWork::default(),
@@ -1093,35 +1089,28 @@ impl StokesSolver {
     /// ([`Substitution::forward_in_place`]); returns `rᵀ z = ‖y‖²`. CG stops
     /// on that number, so the solve's last backward half, whose `z` only
     /// the next iteration would use, is never read. For a simplicial
-    /// factor (faer's solve, not split) the whole `z` is computed here and
-    /// [`StokesSolver::precondition_backward`] hands it over.
-    fn precondition_forward(&mut self, r: &[f64]) -> f64 {
+    /// factor (faer's solve, not split) the whole `z` is computed here, into
+    /// `z`, and [`StokesSolver::precondition_backward`] has nothing left to do.
+    fn precondition_forward(&mut self, r: &[f64], z: &mut [f64]) -> f64 {
         match &mut self.substitution {
             Some(sub) => {
                 self.work.factor_passes += 1;
                 sub.forward_in_place(&self.symbolic, &self.l_values, r)
             }
             None => {
-                let mut z = std::mem::take(&mut self.simplicial_z);
-                z.clear();
-                z.extend_from_slice(r);
-                self.work.factor_passes += 2;
-                self.solve_with_faer(&mut z);
-                let rz = dot(r, &z);
-                self.simplicial_z = z;
-                rz
+                z.copy_from_slice(r);
+                self.solve_with_factor(z);
+                dot(r, z)
             }
         }
     }
 
-    /// `z = K₀⁻¹ r` for the `r` of the last [`StokesSolver::precondition_forward`].
+    /// `z = K₀⁻¹ r` for the `r` of the last [`StokesSolver::precondition_forward`]
+    /// (given the same `z`).
     fn precondition_backward(&mut self, z: &mut [f64]) {
-        match &mut self.substitution {
-            Some(sub) => {
-                self.work.factor_passes += 1;
-                sub.backward_into(&self.symbolic, &self.l_values, z);
-            }
-            None => z.copy_from_slice(&self.simplicial_z),
+        if let Some(sub) = &mut self.substitution {
+            self.work.factor_passes += 1;
+            sub.backward_into(&self.symbolic, &self.l_values, z);
         }
     }
 
@@ -1184,7 +1173,7 @@ impl StokesSolver {
         for ((r, &bi), &kx) in cg.r.iter_mut().zip(b).zip(&cg.q) {
             *r = bi - kx;
         }
-        let mut rz = self.precondition_forward(&cg.r);
+        let mut rz = self.precondition_forward(&cg.r, &mut cg.z);
         // Converged when the error is small against the solution, in the
         // energy norm (`xᵀ K x = bᵀ x` at the iterate: no extra triangular
         // solve), and, for a `correction` (the pressure iteration's later
@@ -1228,7 +1217,7 @@ impl StokesSolver {
                 cg.x[i] += alpha * cg.p[i];
                 cg.r[i] -= alpha * cg.q[i];
             }
-            let rz_new = self.precondition_forward(&cg.r);
+            let rz_new = self.precondition_forward(&cg.r, &mut cg.z);
             if converged(rz_new, &cg.x) {
                 result = Some(k);
                 break;
@@ -1620,9 +1609,8 @@ mod tests {
         };
         let mut out = Vec::new();
         for s in 0..sn.n_supernodes() {
-            let w = (sn.supernode_end()[s] - sn.supernode_begin()[s]) as usize;
-            let ld = w + sn.nnz_per_super()[s] as usize;
-            let block = &solver.l_values[sn.col_ptr_for_val()[s] as usize..sn.col_ptr_for_val()[s + 1] as usize];
+            let substitution::Supernode { w, pattern, block, .. } = substitution::supernode(sn, &solver.l_values, s);
+            let ld = w + pattern.len();
             for j in 0..w {
                 out.extend_from_slice(&block[j * ld + j..(j + 1) * ld]);
             }
@@ -1700,7 +1688,7 @@ mod tests {
             // The forward half alone gives CG's stopping number
             // `bᵀ K⁻¹ b = ‖L⁻¹ P b‖²`, here against `bᵀ` faer's full solve.
             // measured: 0 to 1.05e-15 relative (the most at 40 × 24)
-            let energy = solver.precondition_forward(&b);
+            let energy = solver.precondition_forward(&b, &mut vec![0.0; m]);
             let reference = dot(&b, &theirs);
             let rel = (energy - reference).abs() / reference.abs();
             assert!(
@@ -1858,7 +1846,8 @@ mod tests {
                 }
                 best[2] = best[2].min(per_call(reps, || solver.solve_with_faer(&mut v)));
             }
-            let bytes = 2.0 * 8.0 * solver.factor_nnz() as f64;
+            // a solve: a forward and a back pass
+            let bytes = 2.0 * crate::bench::FACTOR_PASS_BYTES_PER_ENTRY * solver.factor_nnz() as f64;
             let rate = |t: f64| format!("{:.3} ms ({:.1} GB/s)", t * 1e3, bytes / t / 1e9);
             println!(
                 "{n}²: two threads {}, one thread {}, faer {}; without prefetching {} ({} B ahead); {} threads in the pool",

@@ -153,11 +153,16 @@ impl Clone for Scratch {
     }
 }
 
+/// `out ← from[order]`, into `out`'s allocation.
+fn gather_into<T: Copy + Send + Sync>(from: &[T], order: &[usize], out: &mut Vec<T>) {
+    out.clear();
+    out.par_extend(order.par_iter().map(|&i| from[i]));
+}
+
 /// `column ← column[order]`, written into `spare` (which then holds the
 /// old column: the next gather's buffer).
 fn permute<T: Copy + Send + Sync>(column: &mut Vec<T>, order: &[usize], spare: &mut Vec<T>) {
-    spare.clear();
-    spare.par_extend(order.par_iter().map(|&i| column[i]));
+    gather_into(column, order, spare);
     std::mem::swap(column, spare);
 }
 
@@ -288,16 +293,16 @@ impl Swarm {
         let n = self.len();
         let Scratch {
             f64s,
-            u32s,
             u16s,
             order,
             element,
             xi,
             eta,
+            ..
         } = &mut self.scratch;
-        for (v, none) in [(&mut *xi, 0.0), (&mut *eta, 0.0)] {
+        for v in [&mut *xi, &mut *eta] {
             v.clear();
-            v.resize(n, none);
+            v.resize(n, 0.0);
         }
         element.clear();
         element.resize(n, u32::MAX);
@@ -349,15 +354,9 @@ impl Swarm {
                 }
             }
             // The new locations, in the new order, over the old ones.
-            let gather_into = |out: &mut Vec<f64>, from: &[f64]| {
-                out.clear();
-                out.par_extend(order.par_iter().map(|&i| from[i]));
-            };
-            gather_into(&mut self.xi, xi);
-            gather_into(&mut self.eta, eta);
-            u32s.clear();
-            u32s.par_extend(order.par_iter().map(|&i| element[i]));
-            std::mem::swap(&mut self.element, u32s);
+            gather_into(xi, order, &mut self.xi);
+            gather_into(eta, order, &mut self.eta);
+            gather_into(element, order, &mut self.element);
         } else {
             std::mem::swap(&mut self.element, element);
             std::mem::swap(&mut self.xi, xi);

@@ -180,14 +180,14 @@ pub(super) struct Substitution {
 
 /// A supernode's first column, width, row pattern below its diagonal
 /// block and values (`(w + m) × w`, column-major).
-struct Supernode<'a> {
-    c0: usize,
-    w: usize,
-    pattern: &'a [u32],
-    block: &'a [f64],
+pub(super) struct Supernode<'a> {
+    pub(super) c0: usize,
+    pub(super) w: usize,
+    pub(super) pattern: &'a [u32],
+    pub(super) block: &'a [f64],
 }
 
-fn supernode<'a>(sn: &'a SymbolicSupernodalCholesky<u32>, values: &'a [f64], s: usize) -> Supernode<'a> {
+pub(super) fn supernode<'a>(sn: &'a SymbolicSupernodalCholesky<u32>, values: &'a [f64], s: usize) -> Supernode<'a> {
     let (begin, end) = (sn.supernode_begin(), sn.supernode_end());
     let val = sn.col_ptr_for_val();
     Supernode {
@@ -235,16 +235,22 @@ impl Substitution {
     /// (the factorisation this split was built for): [`Self::forward_in_place`]
     /// then [`Self::backward_into`].
     pub(super) fn solve_in_place(&mut self, symbolic: &SymbolicCholesky<u32>, values: &[f64], v: &mut [f64]) {
-        self.forward_in_place(symbolic, values, v);
+        self.forward_pass(symbolic, values, v);
         self.backward_into(symbolic, values, v);
     }
 
-    /// The forward half of a solve: `y = L⁻¹ P b` for `b = v`, kept in the
-    /// work vector for [`Self::backward_into`]. Returns `‖y‖²`, which is
-    /// `bᵀ A⁻¹ b` (`A⁻¹ = Pᵀ L⁻ᵀ L⁻¹ P`, so `bᵀ A⁻¹ b = (L⁻¹ P b)ᵀ (L⁻¹ P b)`):
-    /// the preconditioned residual norm CG stops on, known before the
-    /// backward half is read.
+    /// The forward half of a solve, [`Self::forward_pass`]; returns `‖y‖²`,
+    /// which is `bᵀ A⁻¹ b` (`A⁻¹ = Pᵀ L⁻ᵀ L⁻¹ P`, so
+    /// `bᵀ A⁻¹ b = (L⁻¹ P b)ᵀ (L⁻¹ P b)`): the preconditioned residual norm
+    /// CG stops on, known before the backward half is read.
     pub(super) fn forward_in_place(&mut self, symbolic: &SymbolicCholesky<u32>, values: &[f64], v: &[f64]) -> f64 {
+        self.forward_pass(symbolic, values, v);
+        dot(&self.permuted, &self.permuted)
+    }
+
+    /// `y = L⁻¹ P b` for `b = v`, kept in the work vector for
+    /// [`Self::backward_into`].
+    fn forward_pass(&mut self, symbolic: &SymbolicCholesky<u32>, values: &[f64], v: &[f64]) {
         let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
             unreachable!("a Substitution is built for supernodal factors only");
         };
@@ -299,7 +305,6 @@ impl Substitution {
             n,
             dense_r,
         );
-        dot(x, x)
     }
 
     /// The backward half of a solve after [`Self::forward_in_place`]:
