@@ -15,6 +15,8 @@
 //!   solution/velocity, pressure    the last solve (2 per node, 1 per element)
 //!   previous_solution/velocity, pressure
 //!   state/yield_scale, topography, velocity_history, steady_last
+//!   state/pressure_history         the last solves' element pressures, one after
+//!                                  another (their times in meta.toml)
 //!   solver/factored_matrix         the matrix the solver's factor is of (lower
 //!                                  triangle; empty before the first solve)
 //!   tracers/x, z, inside
@@ -36,11 +38,11 @@ use crate::error::{Error, Result};
 use crate::model::StepReport;
 use crate::output::StepSink;
 use crate::probe::Tracer;
-use crate::stokes::{FactorState, StokesSolution};
+use crate::stokes::{FactorState, PressureHistory, StokesSolution};
 use crate::swarm::{History, Swarm};
 
 /// Version of the layout above (a reader refuses another).
-pub const FORMAT: u32 = 3;
+pub const FORMAT: u32 = 4;
 /// The vepic version that writes (a reader refuses a file of another).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// File-name extension of a checkpoint.
@@ -66,6 +68,8 @@ pub struct ModelState {
     pub stabilization_dt: f64,
     /// Time and nodal velocity of the last solve, for the advection's extrapolation.
     pub velocity_history: Option<(f64, Vec<f64>)>,
+    /// The last solves' pressures, for the pressure iteration's start.
+    pub pressure_history: PressureHistory,
     pub topography: Vec<f64>,
     pub tracers: Vec<Tracer>,
     /// Nodal temperature (None: no temperature).
@@ -102,6 +106,9 @@ pub struct Meta {
     pub factor_state: FactorState,
     pub steady_steps: u64,
     pub velocity_history_time: Option<f64>,
+    /// Model times of the points of `state/pressure_history`.
+    #[serde(default)]
+    pub pressure_history_times: Vec<f64>,
 }
 
 /// A checkpoint: its metadata and the model state.
@@ -247,6 +254,15 @@ impl Checkpoint {
         e.add("state/steady_last", &s.steady_last);
         if let Some((_, v)) = &s.velocity_history {
             e.add("state/velocity_history", v);
+        }
+        if !s.pressure_history.points.is_empty() {
+            let values: Vec<f64> = s
+                .pressure_history
+                .points
+                .iter()
+                .flat_map(|(_, p)| p.iter().copied())
+                .collect();
+            e.add("state/pressure_history", &values);
         }
         let tx: Vec<f64> = s.tracers.iter().map(|t| t.x).collect();
         let tz: Vec<f64> = s.tracers.iter().map(|t| t.z).collect();
@@ -418,6 +434,27 @@ impl Checkpoint {
                 ));
             }
         };
+        let pressure_history = {
+            let times = &meta.pressure_history_times;
+            let values = opt_f64s("state/pressure_history")?.unwrap_or_default();
+            if times.is_empty() != values.is_empty() || (!times.is_empty() && values.len() % times.len() != 0) {
+                return Err(refuse(
+                    "damaged checkpoint: the pressure history's values do not match its times".into(),
+                ));
+            }
+            let per_point = if times.is_empty() {
+                0
+            } else {
+                values.len() / times.len()
+            };
+            PressureHistory {
+                points: times
+                    .iter()
+                    .zip(values.chunks(per_point.max(1)))
+                    .map(|(&t, p)| (t, p.to_vec()))
+                    .collect(),
+            }
+        };
         let state = ModelState {
             xs: f64s("mesh/xs")?,
             zs: f64s("mesh/zs")?,
@@ -436,6 +473,7 @@ impl Checkpoint {
             last_max_speed: meta.last_max_speed,
             stabilization_dt: meta.stabilization_dt,
             velocity_history,
+            pressure_history,
             topography: f64s("state/topography")?,
             tracers,
             temperature: opt_f64s("nodes/temperature")?,
@@ -522,6 +560,7 @@ impl Checkpoint {
             factor_state: state.factor_state,
             steady_steps: state.steady_steps as u64,
             velocity_history_time: state.velocity_history.as_ref().map(|(t, _)| *t),
+            pressure_history_times: state.pressure_history.points.iter().map(|(t, _)| *t).collect(),
         };
         Checkpoint { meta, state }
     }

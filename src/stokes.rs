@@ -150,6 +150,11 @@ pub struct StokesSettings {
     pub max_iterations: usize,
     /// Reuse of an old factor for a changed matrix ([`FactorReuse`]).
     pub reuse: FactorReuse,
+    /// Start each step's iteration from the pressure extrapolated in time
+    /// through the last three solves ([`PressureHistory`]) instead of the
+    /// last one (scenes without yield; with yield the nonlinear loop's first
+    /// iterate is extrapolated instead).
+    pub extrapolate_pressure: bool,
 }
 
 impl Default for StokesSettings {
@@ -159,6 +164,7 @@ impl Default for StokesSettings {
             divergence_tolerance: 1e-8,
             max_iterations: 60,
             reuse: FactorReuse::default(),
+            extrapolate_pressure: true,
         }
     }
 }
@@ -365,6 +371,107 @@ impl StokesSolution {
             *x = 2.0 * now - *prev;
             *prev = now;
         }
+    }
+}
+
+/// The element pressures of the last solves with their model times: the
+/// points from which the next solve's first pressure is extrapolated in
+/// time ([`PressureHistory::extrapolate`]), oldest first, at most
+/// [`PressureHistory::POINTS`].
+///
+/// Why: the augmented-Lagrangian iteration starts from a pressure `p₀` and
+/// each iteration cuts its error by about `1/γ_AL` (the penalty against
+/// the element viscosity; `10⁻⁴` by default). Its first velocity solve
+/// leaves a divergence `|ḋ| ≈ |p* − p₀| / κ_e` in each element, and the
+/// iteration stops there only when that is below the divergence tolerance
+/// (`10⁻⁸` of the largest strain rate). Starting from the last step's
+/// pressure, `p* − p₀ = O(Δt)`; in the viscous compression at 128² that
+/// left `2–4 × 10⁻⁵` after the first solve, so every step took a second
+/// one. Extrapolated through the last three solves (quadratic Lagrange
+/// extrapolation, exact for a pressure quadratic in time) the error is
+/// `O(Δt³)` and the first solve leaves about `10⁻¹⁰` on a smooth step:
+/// one pressure iteration, so one CG solve instead of two.
+///
+/// Where an element's pressure jumps (a material front has just entered
+/// it, particle noise, a wall that stops) the extrapolation multiplies the
+/// jump: a jump `J` in the last step puts the quadratic guess `2J` off and
+/// the last pressure not at all, and the step after it `J` off against
+/// nothing. So each element is extrapolated only where its last two rates
+/// of change agree in sign and within a factor of two (a smooth history),
+/// and keeps its last pressure elsewhere. The converged pressure is the
+/// same to the tolerance either way; only the iterations differ.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PressureHistory {
+    /// `(time, element pressures)` of the last solves, oldest first.
+    pub points: Vec<(f64, Vec<f64>)>,
+}
+
+impl PressureHistory {
+    /// Points kept: three, for a quadratic in time.
+    pub const POINTS: usize = 3;
+
+    /// Largest ratio of an element's last two rates of change (either way)
+    /// that still counts as a smooth history ([`PressureHistory`]).
+    pub const SMOOTH_RATIO: f64 = 2.0;
+
+    /// Adds the pressure of a solve at model time `time` (dropping the
+    /// oldest point beyond [`PressureHistory::POINTS`], whose buffer it reuses).
+    pub fn record(&mut self, time: f64, pressure: &[f64]) {
+        let mut buffer = if self.points.len() >= Self::POINTS {
+            self.points.remove(0).1
+        } else {
+            Vec::new()
+        };
+        buffer.clear();
+        buffer.extend_from_slice(pressure);
+        self.points.push((time, buffer));
+    }
+
+    /// Forgets every point (a changed parameter, a restart of the flow).
+    pub fn clear(&mut self) {
+        self.points.clear();
+    }
+
+    /// Keeps only the points at or after `time` (the flow changed then).
+    pub fn keep_from(&mut self, time: f64) {
+        self.points.retain(|(t, _)| *t >= time);
+    }
+
+    /// The first pressure of a solve at model time `time`, written into
+    /// `pressure`: in each element with a smooth history, the quadratic
+    /// through the three kept points evaluated at `time`; elsewhere the
+    /// last point's pressure. Returns whether it wrote: with fewer than
+    /// three points, a length that does not match, or times that do not
+    /// increase up to `time`, `pressure` is left as it is.
+    ///
+    /// The weights (Lagrange): for points `t_j`,
+    /// `p(t) = Σ_j p_j Π_{k≠j} (t − t_k)/(t_j − t_k)`; with equal steps `h`
+    /// and `t = t₂ + h` they are `(1, −3, 3)`. The history is smooth where
+    /// the rates `s₁ = (p₁ − p₀)/(t₁ − t₀)` and `s₂ = (p₂ − p₁)/(t₂ − t₁)`
+    /// satisfy `1/R ≤ s₂/s₁ ≤ R`, `R` = [`PressureHistory::SMOOTH_RATIO`].
+    pub fn extrapolate(&self, time: f64, pressure: &mut [f64]) -> bool {
+        let [(t0, p0), (t1, p1), (t2, p2)] = self.points.as_slice() else {
+            return false;
+        };
+        let (t0, t1, t2) = (*t0, *t1, *t2);
+        if [p0, p1, p2].iter().any(|p| p.len() != pressure.len()) || !(t0 < t1 && t1 < t2 && t2 < time) {
+            return false;
+        }
+        let w0 = (time - t1) * (time - t2) / ((t0 - t1) * (t0 - t2));
+        let w1 = (time - t0) * (time - t2) / ((t1 - t0) * (t1 - t2));
+        let w2 = (time - t0) * (time - t1) / ((t2 - t0) * (t2 - t1));
+        let r = Self::SMOOTH_RATIO;
+        pressure.par_iter_mut().enumerate().for_each(|(e, p)| {
+            let s1 = (p1[e] - p0[e]) / (t1 - t0);
+            let s2 = (p2[e] - p1[e]) / (t2 - t1);
+            let smooth = s1 * s2 > 0.0 && (1.0 / r..=r).contains(&(s2 / s1));
+            *p = if smooth {
+                w0 * p0[e] + w1 * p1[e] + w2 * p2[e]
+            } else {
+                p2[e]
+            };
+        });
+        true
     }
 }
 
@@ -1504,6 +1611,44 @@ mod tests {
     use super::*;
 
     /// The moment form equals direct particle quadrature of `Bᵀ C B`.
+    /// The guess against the closed form: a pressure quadratic in time,
+    /// `p(t) = 1 + 2t + t²/2`, at unequal times 0, 0.1, 0.3 is
+    /// extrapolated to t = 0.35 exactly (1.76125; its rates 2.05 and 2.2
+    /// are within a factor of two); an element that jumped in the last
+    /// step, one whose rates differ in sign, one whose rate fell by more
+    /// than half, and one that did not change keep their last pressure.
+    #[test]
+    fn pressure_history_extrapolates_smooth_elements_only() {
+        let p = |t: f64| 1.0 + 2.0 * t + 0.5 * t * t;
+        let mut history = PressureHistory::default();
+        for (t, values) in [
+            (0.0, [p(0.0), 0.0, 0.0, 0.0, 3.0]),
+            (0.1, [p(0.1), 0.0, 1.0, 1.0, 3.0]),
+            (0.3, [p(0.3), 1.0, 0.0, 1.1, 3.0]),
+        ] {
+            history.record(t, &values);
+        }
+        let mut guess = [9.0; 5];
+        assert!(history.extrapolate(0.35, &mut guess));
+        assert!((guess[0] - 1.76125).abs() < 1e-14, "{}", guess[0]);
+        assert_eq!(&guess[1..], &[1.0, 0.0, 1.1, 3.0]);
+
+        // Not at a later time, or of another length: nothing written.
+        let mut untouched = [9.0; 5];
+        assert!(!history.extrapolate(0.3, &mut untouched));
+        assert!(!history.extrapolate(0.35, &mut [9.0; 4]));
+        assert_eq!(untouched, [9.0; 5]);
+
+        // A fourth point drops the first; an event drops those before it.
+        history.record(0.4, &[p(0.4), 1.0, 0.0, 1.1, 3.0]);
+        let times: Vec<f64> = history.points.iter().map(|(t, _)| *t).collect();
+        assert_eq!(times, [0.1, 0.3, 0.4]);
+        history.keep_from(0.3);
+        assert_eq!(history.points.len(), 2);
+        assert!(!history.extrapolate(0.5, &mut untouched), "two points: no guess");
+        assert_eq!(untouched, [9.0; 5]);
+    }
+
     #[test]
     fn moments_match_direct_quadrature() {
         let (hx, hz) = (0.3, 0.7);

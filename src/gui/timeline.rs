@@ -177,6 +177,7 @@ pub fn state_bytes(s: &ModelState) -> usize {
         + b(&s.previous_solution.velocity[..])
         + b(&s.previous_solution.pressure[..])
         + s.velocity_history.as_ref().map_or(0, |(_, v)| b(&v[..]))
+        + s.pressure_history.points.iter().map(|(_, p)| b(&p[..])).sum::<usize>()
         + b(&s.topography[..])
         + b(&s.tracers[..])
         + s.temperature.as_ref().map_or(0, |t| b(&t[..]))

@@ -12,7 +12,7 @@
 //!   time, step_count                   integration, the thermal constants
 //!   solution, previous_solution
 //!   last_max_speed, stabilization_dt   derived (rebuilt during or before a step)
-//!   velocity_history                   solver factor and pattern, constraints,
+//!   velocity_history, pressure_history solver factor and pattern, constraints,
 //!   topography, tracers                coefficients, table, stage_times,
 //!   thermal: nodal temperature         particle_viscosity (from T and depth),
 //!   steady_steps, steady_last          the thermal work buffers
@@ -45,6 +45,7 @@ impl Model {
             last_max_speed: self.last_max_speed,
             stabilization_dt: self.stabilization_dt,
             velocity_history: self.velocity_history.clone(),
+            pressure_history: self.pressure_history.clone(),
             topography: self.topography.clone(),
             tracers: self.tracers.clone(),
             temperature: self.thermal.as_ref().map(|t| t.temperature().to_vec()),
@@ -75,6 +76,7 @@ impl Model {
         self.last_max_speed = s.last_max_speed;
         self.stabilization_dt = s.stabilization_dt;
         self.velocity_history = s.velocity_history;
+        self.pressure_history = s.pressure_history;
         self.topography = s.topography;
         self.tracers = s.tracers;
         if let (Some(th), Some(t)) = (self.thermal.as_mut(), s.temperature) {
@@ -127,6 +129,9 @@ impl Model {
         }
         if let Some((_, v)) = &s.velocity_history {
             fits("state/velocity_history", v.len(), 2 * m.n_nodes())?;
+        }
+        for (_, p) in &s.pressure_history.points {
+            fits("state/pressure_history (each point)", p.len(), m.n_elements())?;
         }
         match (&self.thermal, &s.temperature) {
             (Some(_), Some(t)) => fits("nodes/temperature", t.len(), m.n_nodes())?,

@@ -60,7 +60,8 @@ use crate::plasticity::Plasticity;
 use crate::probe::{Probe, Profile, ProfileValues, Tracer};
 use crate::rheology::{ElasticSettings, MaterialTable, SmoothingWeights, Terms};
 use crate::stokes::{
-    ElementCoefficients, SolverWork, StokesSettings, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
+    ElementCoefficients, PressureHistory, SolverWork, StokesSettings, StokesSolution, StokesSolver, StokesStats,
+    VelocityConstraints,
 };
 use crate::swarm::{Population, PopulationReport, Swarm};
 use crate::thermal::{Thermal, ThermalSpec};
@@ -240,6 +241,9 @@ pub struct Model {
     stabilization_dt: f64,
     /// The previous step's solution (with yield: the extrapolation's second point).
     previous_solution: StokesSolution,
+    /// The last solves' pressures and times (without yield: the points the
+    /// next pressure iteration's start is extrapolated from).
+    pressure_history: PressureHistory,
     /// Displacement `h` of the free surface above the top line at each top
     /// node (empty without a free-surface top).
     topography: Vec<f64>,
@@ -339,6 +343,7 @@ impl Model {
             hydrostatic,
             stabilization_dt: 0.0,
             previous_solution: StokesSolution::zeros(0, 0),
+            pressure_history: PressureHistory::default(),
             topography,
             velocity_history: None,
             stage_times: StageTimes::default(),
@@ -471,6 +476,7 @@ impl Model {
     /// when the step ends there, so the switch takes effect at the next one).
     fn end_step(&mut self, dt: f64) {
         let start = self.time;
+        self.record_pressure(start);
         self.time += dt;
         if let Some(ev) = self.boundary.next_event(start)
             && (self.time - ev).abs() <= 1e-9 * ev.abs()
@@ -628,6 +634,7 @@ impl Model {
         };
         t.set_rayleigh(ra).map_err(Error::Parameter)?;
         self.velocity_history = None;
+        self.pressure_history.clear();
         Ok(())
     }
 
@@ -639,6 +646,7 @@ impl Model {
         self.plasticity.laws = self.materials.iter().map(|m| m.yield_law.clone()).collect();
         // A changed parameter changes the flow at once: no extrapolation across it.
         self.velocity_history = None;
+        self.pressure_history.clear();
     }
 
     fn run_error(&self, phase: Phase, message: String) -> Error {

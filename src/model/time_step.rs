@@ -136,11 +136,34 @@ impl Model {
     /// extrapolated linearly in time, `2 x_n − x_{n−1}` (measured on the
     /// subduction scene: 4.86 → 4.31 Picard iterations per step on average
     /// over 30 steps), except after a speed-estimating solve, which replaced
-    /// `x_n`.
+    /// `x_n`. Without yield, the pressure iteration's first pressure
+    /// extrapolated in time through the last three solves
+    /// ([`PressureHistory`](crate::stokes::PressureHistory): measured on the viscous compression at 128²,
+    /// 10.2 → 7.4 passes over the factor a step), from no earlier than
+    /// the last wall event (a wall that stops changes the flow at once).
     pub(super) fn initial_guess(&mut self, plan: &StepPlan) {
         if self.terms.plastic {
             self.solution
                 .extrapolate_from(&mut self.previous_solution, plan.redone == 0);
+        } else if self.solver.settings.extrapolate_pressure && plan.redone == 0 {
+            let mut from = self.pressure_history.points.first().map_or(self.time, |(t, _)| *t);
+            while let Some(event) = self.boundary.next_event(from)
+                && event <= self.time
+            {
+                self.pressure_history.keep_from(event);
+                from = event;
+            }
+            self.pressure_history
+                .extrapolate(self.time, &mut self.solution.pressure);
+        }
+    }
+
+    /// Adds the pressure of this step's solve, at model time `time`, to
+    /// the points the next steps extrapolate from (without yield, where
+    /// [`Model::initial_guess`] uses them).
+    pub(super) fn record_pressure(&mut self, time: f64) {
+        if !self.terms.plastic && self.solver.settings.extrapolate_pressure {
+            self.pressure_history.record(time, &self.solution.pressure);
         }
     }
 

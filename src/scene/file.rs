@@ -558,6 +558,11 @@ pub struct SolverFile {
     /// long (`stokes::FactorReuse`); false factorises every changed matrix.
     #[serde(default = "default_true")]
     pub reuse_factor: bool,
+    /// Start each step's pressure iteration from the pressure extrapolated
+    /// in time through the last three solves (`stokes::PressureHistory`;
+    /// scenes without yield); false starts from the last step's pressure.
+    #[serde(default = "default_true")]
+    pub extrapolate_pressure: bool,
 }
 
 fn default_true() -> bool {
@@ -587,6 +592,7 @@ impl Default for SolverFile {
             nonlinear_method: None,
             anderson_depth: None,
             reuse_factor: true,
+            extrapolate_pressure: true,
         }
     }
 }

@@ -774,5 +774,6 @@ fn stokes(s: &SolverFile) -> StokesSettings {
             enabled: s.reuse_factor,
             ..FactorReuse::default()
         },
+        extrapolate_pressure: s.extrapolate_pressure,
     }
 }

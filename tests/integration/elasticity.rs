@@ -259,12 +259,17 @@ fn viscoelastic_compression_short_elastic_interval() {
 /// by the Cayley rotation's phase error, 8.1e-3 rad after the turn; the
 /// invariant stays constant to 1.2e-11 with every matrix factorised
 /// (round-off over 142 steps: the Cayley rotation is orthogonal) and to
-/// 6.4e-11 with the drifting matrices solved by CG on the old factor (its
+/// 2.1e-10 with the drifting matrices solved by CG on the old factor (its
 /// tolerance, 1e-12 in the energy norm, leaves a strain rate of that order
-/// in the rigid rotation, which the elastic update turns into stress).
+/// in the rigid rotation, which the elastic update turns into stress;
+/// 6.4e-11 before the pressure iteration started from the pressure
+/// extrapolated in time: the pressure of a rigid rotation is round-off,
+/// and its extrapolation moves the right-hand side by round-off, so CG
+/// iterates to its tolerance where the last velocity used to pass as it
+/// was).
 #[test]
 fn stress_rotates_with_the_material() {
-    for (reuse, bound) in [("false", 3e-11), ("true", 1.2e-10)] {
+    for (reuse, bound) in [("false", 3e-11), ("true", 6.4e-10)] {
         let (_, reports) = run("rotation.toml", &[&format!("solver.reuse_factor={reuse}")]);
         let mut j2: f64 = 0.0;
         let mut comp: f64 = 0.0;

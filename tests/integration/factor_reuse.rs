@@ -79,18 +79,20 @@ fn yielding_matrices_back_off_to_factorising() {
 /// the particles cross elements every step, so the factor drifts until CG
 /// needs more than its budget (4 iterations). A factor that served
 /// CG solves and then fails is replaced by the one just factorised, with
-/// no back-off. Measured: 6 factorisations instead of 60 (100 per mille;
+/// no back-off. Measured: 4 factorisations instead of 60 (66 per mille;
 /// with a back-off after every failure, as before, most steps
-/// factorised), 213 CG iterations. The probes agree with the factorising
-/// run's to 5.6e-10 (the pressure; 9.4e-10 before CG stopped on the
-/// forward half of a substitution): the pressure
-/// iteration stops once the divergence residual is below 1e-8, and the two
-/// runs stop at different iterates within it.
+/// factorised), 148 CG iterations. The probes agree with the factorising
+/// run's to 1.15e-8 (the pressure): the pressure iteration stops once the
+/// divergence residual is below 1e-8, and the two runs stop at different
+/// iterates within it. Since each step starts from the pressure
+/// extrapolated in time (`stokes::PressureHistory`) most steps stop after
+/// one iteration, just under the tolerance, where they took two or three
+/// and ended far below it (5.6e-10 then).
 #[test]
 fn drifted_factor_is_refreshed_without_backing_off() {
     let (difference, _, _, per_mille, cg) = compare("compression-viscous.toml", &["time.end=0.06"]);
     println!("probe difference {difference:.2e}; factorisations {per_mille} per mille; CG iterations {cg}");
-    assert!(difference < 1.7e-9, "probe difference {difference}");
+    assert!(difference < 3.5e-8, "probe difference {difference}");
     assert!(
         per_mille <= 250,
         "factorisations {per_mille} per mille of the factorising run's"

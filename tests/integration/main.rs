@@ -16,6 +16,7 @@ mod gui;
 mod lid_map;
 mod nonlinear;
 mod plasticity;
+mod pressure_guess;
 mod profiles;
 mod rayleigh_taylor;
 #[cfg(feature = "rerun")]

@@ -46,10 +46,13 @@ fn erf(x: f64) -> f64 {
 /// The τ_xx profile through the two layers of `layered-buildup.toml`
 /// against each layer's `2 η_i ε̇ (1 − e^{−μ_i t/η_i})`, at every step.
 /// Measured at 8², 16 ppc, dt = dt_e = 0.05 (80 steps to t = 4): relative L2
-/// error at most 1.56e-9 over the run, 1.3e-10 absolute (the pressure
+/// error at most 5.93e-9 over the run, 4.8e-10 absolute (the pressure
 /// iteration's divergence tolerance, 1e-8: the exponential scheme
-/// integrates a constant rate exactly), 0.2–1.1 ms per step; the two layers at −0.01963 and −0.06917 at the end (a 3.5×
-/// step at z = 0). Bound: 3× the measured.
+/// integrates a constant rate exactly; 1.56e-9 when every step took three
+/// pressure iterations, before the first pressure was extrapolated in
+/// time, and now takes one or two), 0.2–1.1 ms per step; the two layers
+/// at −0.01963 and −0.06917 at the end (a 3.5× step at z = 0). Bound: 3×
+/// the measured.
 #[test]
 fn layered_stress_profile_follows_each_layers_build_up() {
     let (model, reports) = run("layered-buildup.toml", &[]);
@@ -65,7 +68,7 @@ fn layered_stress_profile_follows_each_layers_build_up() {
         "layered τ_xx profile: worst relative L2 {worst:.3e}, at t = 4 {l2:.3e} (max {max:.3e}); {:.2} ms per step",
         mean_step_ms(&reports)
     );
-    assert!(worst < 4.7e-9, "{worst:e}");
+    assert!(worst < 1.8e-8, "{worst:e}");
     // The closed forms themselves, at the first and the last point.
     let t = reports.last().expect("steps").time;
     let lower = 2.0 * 1.0 * -0.01 * (1.0 - (-t).exp());
