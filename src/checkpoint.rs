@@ -442,6 +442,15 @@ impl Checkpoint {
                     "damaged checkpoint: the pressure history's values do not match its times".into(),
                 ));
             }
+            if times.len() > PressureHistory::POINTS
+                || times.iter().any(|t| !t.is_finite())
+                || times.windows(2).any(|w| w[1] <= w[0])
+            {
+                return Err(refuse(format!(
+                    "damaged checkpoint: the pressure history's times {times:?} are not at most {} increasing times",
+                    PressureHistory::POINTS
+                )));
+            }
             let per_point = if times.is_empty() {
                 0
             } else {

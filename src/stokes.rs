@@ -400,6 +400,14 @@ impl StokesSolution {
 /// of change agree in sign and within a factor of two (a smooth history),
 /// and keeps its last pressure elsewhere. The converged pressure is the
 /// same to the tolerance either way; only the iterations differ.
+///
+/// Except for its constant where the equations leave that free (a closed
+/// box of incompressible material, [`StokesSolver::constant_pressure_is_free`]):
+/// there no iteration corrects a constant, and a guess extrapolated in
+/// some elements only would shift the level for good (measured before
+/// this was handled: the mean pressure of Rayleigh–Taylor at 64² moved by
+/// 6.7e-4 in 60 steps, against 7e-15 from the last pressure). Such a guess
+/// is shifted back to the last pressure's area-weighted mean.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PressureHistory {
     /// `(time, element pressures)` of the last solves, oldest first.
@@ -449,7 +457,10 @@ impl PressureHistory {
     /// and `t = t₂ + h` they are `(1, −3, 3)`. The history is smooth where
     /// the rates `s₁ = (p₁ − p₀)/(t₁ − t₀)` and `s₂ = (p₂ − p₁)/(t₂ − t₁)`
     /// satisfy `1/R ≤ s₂/s₁ ≤ R`, `R` = [`PressureHistory::SMOOTH_RATIO`].
-    pub fn extrapolate(&self, time: f64, pressure: &mut [f64]) -> bool {
+    ///
+    /// With `level` (the mesh of a pressure whose constant is free), the
+    /// guess is shifted to the area-weighted mean of the last point.
+    pub fn extrapolate(&self, time: f64, pressure: &mut [f64], level: Option<&Mesh>) -> bool {
         let [(t0, p0), (t1, p1), (t2, p2)] = self.points.as_slice() else {
             return false;
         };
@@ -471,6 +482,16 @@ impl PressureHistory {
                 p2[e]
             };
         });
+        if let Some(mesh) = level {
+            let (mut shift, mut area) = (0.0, 0.0);
+            for (e, (p, last)) in pressure.iter().zip(p2).enumerate() {
+                let (hx, hz) = mesh.element_size(e);
+                shift += hx * hz * (p - last);
+                area += hx * hz;
+            }
+            let shift = shift / area;
+            pressure.par_iter_mut().for_each(|p| *p -= shift);
+        }
         true
     }
 }
@@ -777,6 +798,29 @@ impl StokesSolver {
     pub fn reuse_budget(&self) -> usize {
         let per_iteration = CG_FLOPS_PER_FACTOR_ENTRY * self.factor_nnz() as f64;
         ((self.factor_flops() / per_iteration) as usize).clamp(MIN_CG_BUDGET, MAX_CG_BUDGET)
+    }
+
+    /// Whether adding a constant to every element pressure leaves the
+    /// momentum equations unchanged, so that nothing fixes the pressure's
+    /// level but its start: the discrete gradient of a constant,
+    /// `G·1 = Σ_e A_e b_e` over the free velocity equations, vanishes. That
+    /// is so where every boundary node's normal velocity is prescribed
+    /// (closed walls, periodic sides): inside, the four elements around a
+    /// node cancel. (The bulk law of a compressible element fixes the level
+    /// too; the caller checks the compliances.)
+    pub fn constant_pressure_is_free(&self, mesh: &Mesh) -> bool {
+        let mut gradient = vec![0.0; self.n_equations];
+        let mut scale: f64 = 0.0;
+        for (e, eqs) in self.element_eqs.iter().enumerate() {
+            let (hx, hz) = mesh.element_size(e);
+            for (&q, b) in eqs.iter().zip(divergence_operator(hx, hz)) {
+                scale = scale.max((hx * hz * b).abs());
+                if q != SKIP {
+                    gradient[q as usize] += hx * hz * b;
+                }
+            }
+        }
+        gradient.iter().all(|g| g.abs() <= 1e-10 * scale)
     }
 
     /// The matrix the current factor is of (empty: none yet) and the rest
@@ -1611,6 +1655,34 @@ mod tests {
     use super::*;
 
     /// The moment form equals direct particle quadrature of `Bᵀ C B`.
+    /// A constant pressure is free in a closed box (every boundary node's
+    /// normal velocity fixed), with or without periodic sides, and is not
+    /// once one side is open.
+    #[test]
+    fn a_constant_pressure_is_free_only_in_a_closed_box() {
+        let closed = |periodic: bool, open_right: bool| {
+            let (nx, nz) = (8, 6);
+            let mesh = Mesh::uniform(nx, nz, [0.0, 2.0], [0.0, 1.0], periodic);
+            let mut constraints = VelocityConstraints::free(&mesh);
+            for j in 0..=nz {
+                for i in 0..=nx {
+                    let node = mesh.node(i, j);
+                    if !periodic && (i == 0 || (i == nx && !open_right)) {
+                        constraints.fixed[2 * node] = Some(0.0);
+                    }
+                    if j == 0 || j == nz {
+                        constraints.fixed[2 * node + 1] = Some(0.0);
+                    }
+                }
+            }
+            let solver = StokesSolver::new(&mesh, &constraints).expect("solver");
+            solver.constant_pressure_is_free(&mesh)
+        };
+        assert!(closed(false, false));
+        assert!(closed(true, false));
+        assert!(!closed(false, true));
+    }
+
     /// The guess against the closed form: a pressure quadratic in time,
     /// `p(t) = 1 + 2t + t²/2`, at unequal times 0, 0.1, 0.3 is
     /// extrapolated to t = 0.35 exactly (1.76125; its rates 2.05 and 2.2
@@ -1629,14 +1701,14 @@ mod tests {
             history.record(t, &values);
         }
         let mut guess = [9.0; 5];
-        assert!(history.extrapolate(0.35, &mut guess));
+        assert!(history.extrapolate(0.35, &mut guess, None));
         assert!((guess[0] - 1.76125).abs() < 1e-14, "{}", guess[0]);
         assert_eq!(&guess[1..], &[1.0, 0.0, 1.1, 3.0]);
 
         // Not at a later time, or of another length: nothing written.
         let mut untouched = [9.0; 5];
-        assert!(!history.extrapolate(0.3, &mut untouched));
-        assert!(!history.extrapolate(0.35, &mut [9.0; 4]));
+        assert!(!history.extrapolate(0.3, &mut untouched, None));
+        assert!(!history.extrapolate(0.35, &mut [9.0; 4], None));
         assert_eq!(untouched, [9.0; 5]);
 
         // A fourth point drops the first; an event drops those before it.
@@ -1645,7 +1717,7 @@ mod tests {
         assert_eq!(times, [0.1, 0.3, 0.4]);
         history.keep_from(0.3);
         assert_eq!(history.points.len(), 2);
-        assert!(!history.extrapolate(0.5, &mut untouched), "two points: no guess");
+        assert!(!history.extrapolate(0.5, &mut untouched, None), "two points: no guess");
         assert_eq!(untouched, [9.0; 5]);
     }
 

@@ -244,6 +244,9 @@ pub struct Model {
     /// The last solves' pressures and times (without yield: the points the
     /// next pressure iteration's start is extrapolated from).
     pressure_history: PressureHistory,
+    /// Whether the boundary leaves the pressure's constant free
+    /// ([`StokesSolver::constant_pressure_is_free`]; fixed for the run).
+    pressure_level_free: bool,
     /// Displacement `h` of the free surface above the top line at each top
     /// node (empty without a free-surface top).
     topography: Vec<f64>,
@@ -298,6 +301,7 @@ impl Model {
             message: e.to_string(),
         })?;
         solver.settings = stokes;
+        let pressure_level_free = solver.constant_pressure_is_free(&mesh);
         let table = MaterialTable::viscous(&materials);
         let materials_laws = materials.iter().map(|m| m.yield_law.clone()).collect();
         let hydrostatic = lithostatic_columns(&mesh, &boundary, &regions, &materials, gravity);
@@ -344,6 +348,7 @@ impl Model {
             stabilization_dt: 0.0,
             previous_solution: StokesSolution::zeros(0, 0),
             pressure_history: PressureHistory::default(),
+            pressure_level_free,
             topography,
             velocity_history: None,
             stage_times: StageTimes::default(),

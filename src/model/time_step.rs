@@ -153,8 +153,12 @@ impl Model {
                 self.pressure_history.keep_from(event);
                 from = event;
             }
+            // A closed box of incompressible material leaves the pressure's
+            // level free: the guess keeps the last one (PressureHistory).
+            let incompressible = self.coefficients.bulk_compliance.iter().all(|&c| c == 0.0);
+            let level = (self.pressure_level_free && incompressible).then_some(&self.mesh);
             self.pressure_history
-                .extrapolate(self.time, &mut self.solution.pressure);
+                .extrapolate(self.time, &mut self.solution.pressure, level);
         }
     }
 

@@ -217,9 +217,24 @@ fn checkpoint_bad_files_are_refused() {
     let err = refused(resume(&other, &[]), "version");
     assert!(err.contains("0.0.1-elsewhere"), "{err}");
 
+    // A pressure history with more points than the extrapolation keeps, or
+    // with times that do not increase, is refused as damaged (it would
+    // switch the extrapolation off for the rest of the run, or mislead it).
+    for times in [vec![0.1, 0.2, 0.3, 0.4], vec![0.1, 0.3, 0.2], vec![0.1, f64::NAN]] {
+        let mut ck = Checkpoint::read(&good).unwrap();
+        let n = ck.state.solution.pressure.len();
+        ck.state.pressure_history.points = times.iter().map(|&t| (t, vec![0.0; n])).collect();
+        ck.meta.pressure_history_times = times.clone();
+        let bad_history = dir.join("bad-history.npz");
+        ck.write(&bad_history).unwrap();
+        let err = refused(resume(&bad_history, &[]), "pressure history");
+        assert!(err.contains("damaged") && err.contains("pressure history"), "{err}");
+    }
+
     // Checkpoints of the formats before this one (1: without the solver's
-    // factor state; 2: without the count of CG solves its factor served)
-    // are refused for their format, not as damaged.
+    // factor state; 2: without the count of CG solves its factor served;
+    // 3: without the pressure history) are refused for their format, not as
+    // damaged.
     for format in 1..vepic::checkpoint::FORMAT {
         let mut ck = Checkpoint::read(&good).unwrap();
         ck.meta.format = format;

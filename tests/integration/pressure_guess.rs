@@ -7,12 +7,22 @@
 use crate::common::{load, max_relative_error};
 use vepic::model::{Model, StepReport};
 
-/// The first `n` steps of a scene.
-fn first_steps(scene: &str, overrides: &[&str], n: usize) -> Vec<StepReport> {
+/// The first `n` steps of a scene, and the model after them.
+fn first_steps(scene: &str, overrides: &[&str], n: usize) -> (Model, Vec<StepReport>) {
     let mut model = Model::new(load(scene, overrides).spec).expect("model");
-    (0..n)
+    let reports = (0..n)
         .map(|_| model.step().unwrap_or_else(|e| panic!("{scene}: {e}")))
-        .collect()
+        .collect();
+    (model, reports)
+}
+
+/// The mean element pressure (the meshes here are uniform) and its range.
+fn mean_and_range(model: &Model) -> (f64, f64) {
+    let p = &model.solution().pressure;
+    let (lo, hi) = p
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    (p.iter().sum::<f64>() / p.len() as f64, hi - lo)
 }
 
 /// Totals of a run: pressure iterations, passes over the factor, factorisations.
@@ -36,8 +46,10 @@ fn probe_difference(a: &[StepReport], b: &[StepReport]) -> f64 {
     worst
 }
 
-/// `n` steps of a scene with the pressure extrapolated and with the last pressure.
-fn both(scene: &str, overrides: &[&str], n: usize) -> (Vec<StepReport>, Vec<StepReport>) {
+/// `n` steps of a scene with the pressure extrapolated and with the last
+/// pressure: the models after them and their reports.
+type Run = (Model, Vec<StepReport>);
+fn both_models(scene: &str, overrides: &[&str], n: usize) -> (Run, Run) {
     let with: Vec<&str> = overrides
         .iter()
         .copied()
@@ -51,10 +63,16 @@ fn both(scene: &str, overrides: &[&str], n: usize) -> (Vec<StepReport>, Vec<Step
     (first_steps(scene, &with, n), first_steps(scene, &without, n))
 }
 
+/// The reports of [`both_models`].
+fn both(scene: &str, overrides: &[&str], n: usize) -> (Vec<StepReport>, Vec<StepReport>) {
+    let ((_, a), (_, b)) = both_models(scene, overrides, n);
+    (a, b)
+}
+
 /// §4 viscous compression at 64² over 60 steps, a smooth flow but for the
 /// elements the sample's front enters. Measured: 81 pressure iterations
-/// against 122 (664 per mille), 389 passes over the factor against 557
-/// (698 per mille), 4 factorisations against 6; the probes differ by
+/// against 122 (664 per mille), 371 passes over the factor against 563
+/// (659 per mille), 5 factorisations against 6; the probes differ by
 /// 1.16e-8 (both runs stop once the divergence residual is below 1e-8,
 /// now mostly after one iteration, and the pressure's relative error is
 /// the residual's), and the error against the analytic solution is the
@@ -111,13 +129,23 @@ fn extrapolated_pressure_saves_iterations_in_convection() {
 /// hydrostatic pressure that every particle crossing an element jolts, the
 /// hard case for any extrapolation: without the smoothness test of each
 /// element's history the quadratic guess took 12 % more iterations than
-/// the last pressure over 40 steps. Measured: 181 pressure iterations
-/// against 175 (+3.4 %); the probe (rms velocity) differs by 5.7e-10.
-/// Bounds: at most 10 % more iterations, the difference within 3× the
-/// measured.
+/// the last pressure over 40 steps. Measured: 182 pressure iterations
+/// against 175 (+4.0 %); the probe (rms velocity) differs by 5.7e-10.
+/// The box is closed and incompressible, so nothing fixes the pressure's
+/// constant but its start: the guess keeps the last pressure's mean, which
+/// stays at round-off as without extrapolation (it moved by 6.7e-4 in 60
+/// steps before the guess kept it, where the pressure's range is 0.86).
+/// Bounds: at most 10 % more iterations, the probe difference within 3×
+/// the measured, the means within 1e-12 of the range.
 #[test]
 fn extrapolated_pressure_costs_little_where_the_pressure_is_noisy() {
-    let (a, b) = both("rayleigh-taylor.toml", &[], 60);
+    let ((model_a, a), (model_b, b)) = both_models("rayleigh-taylor.toml", &[], 60);
+    let ((mean_a, range), (mean_b, _)) = (mean_and_range(&model_a), mean_and_range(&model_b));
+    println!("Rayleigh–Taylor mean pressure {mean_a:.2e} against {mean_b:.2e} (range {range:.3})");
+    assert!(
+        (mean_a - mean_b).abs() < 1e-12 * range,
+        "mean pressure {mean_a:e} against {mean_b:e}"
+    );
     let ((it_a, _, _), (it_b, _, _)) = (totals(&a), totals(&b));
     let difference = probe_difference(&a, &b);
     println!(
