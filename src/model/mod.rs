@@ -809,6 +809,11 @@ impl Model {
     pub fn solution(&self) -> &StokesSolution {
         &self.solution
     }
+    /// The last solves' pressures and times, from which the next step's
+    /// pressure iteration starts ([`PressureHistory`]; empty with yield).
+    pub fn pressure_history(&self) -> &PressureHistory {
+        &self.pressure_history
+    }
     /// Displacement `h` of the free surface above the top line at each top
     /// node (empty without a free-surface top).
     pub fn topography(&self) -> &[f64] {

@@ -5,7 +5,7 @@
 //! and the same answers to the divergence tolerance.
 
 use crate::common::{load, max_relative_error};
-use vepic::model::{Model, StepReport};
+use vepic::model::{MaterialChange, Model, StepReport};
 
 /// The first `n` steps of a scene, and the model after them.
 fn first_steps(scene: &str, overrides: &[&str], n: usize) -> (Model, Vec<StepReport>) {
@@ -154,4 +154,38 @@ fn extrapolated_pressure_costs_little_where_the_pressure_is_noisy() {
     );
     assert!(it_a * 10 <= it_b * 11, "pressure iterations {it_a} against {it_b}");
     assert!(difference < 1.7e-9, "probe difference {difference:e}");
+}
+
+/// The history never reaches across a change of the flow. `deborah.toml`'s
+/// top wall stops at t = 1 (steps land on it): the step that starts there
+/// extrapolates from no point before it, so afterwards every kept point is
+/// at or after t = 1, where without the trimming two of the three would be
+/// before it. A changed viscosity (the window's slider) empties it.
+#[test]
+fn the_pressure_history_starts_again_after_a_wall_stops_or_a_parameter_changes() {
+    let mut model = Model::new(load("deborah.toml", &[]).spec).expect("model");
+    let event = 1.0;
+    while model.time() < event - 1e-12 {
+        model.step().expect("step");
+    }
+    assert_eq!(
+        model.pressure_history().points.len(),
+        3,
+        "three points before the event"
+    );
+    assert!(model.pressure_history().points.iter().all(|(t, _)| *t < event));
+    model.step().expect("the step at the event");
+    let times: Vec<f64> = model.pressure_history().points.iter().map(|(t, _)| *t).collect();
+    println!("pressure history after the step at t = 1: {times:?}");
+    assert!(times.iter().all(|&t| t >= event - 1e-12), "{times:?}");
+    model.step().expect("step");
+    assert_eq!(model.pressure_history().points.len(), 2);
+
+    let change = MaterialChange {
+        viscosity: Some(2.0 * model.materials()[0].viscosity),
+        shear_modulus: None,
+        cohesion: None,
+    };
+    model.change_material(0, change).expect("a new viscosity");
+    assert!(model.pressure_history().points.is_empty(), "cleared by the change");
 }
