@@ -91,8 +91,10 @@ fn layered_stress_profile_follows_each_layers_build_up() {
 /// measured worst relative L2 over the run 2.89e-2, 1.51e-2, 7.72e-3 at
 /// dt_e = 0.1, 0.05, 0.025 (ratios 1.91, 1.96). The exponential scheme (the
 /// default) stays at the solver tolerance at every dt_e, even 0.2 (measured
-/// 1.64e-9). Bounds: the finest first-order error within 3×, the ratios
-/// above 1.8, the exponential within 3× its measured.
+/// 6.0e-11; 1.64e-9 before each step's pressure iteration started from the
+/// pressure extrapolated in time: where within its tolerance the iteration
+/// stops moves this). Bounds: the finest first-order error within 3×, the
+/// ratios above 1.8, the exponential within 3× its measured.
 #[test]
 fn layered_profile_error_falls_with_the_elastic_step() {
     let error = |scheme: &str, dt_e: f64| {
@@ -117,7 +119,7 @@ fn layered_profile_error_falls_with_the_elastic_step() {
         first[0] / first[1] > 1.8 && first[1] / first[2] > 1.8,
         "order: {first:?}"
     );
-    assert!(exponential < 5e-9, "{exponential:e}");
+    assert!(exponential < 1.8e-10, "{exponential:e}");
 }
 
 /// The temperature profile of `half-space-cooling.toml` at t = 0.02 against
