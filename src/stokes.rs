@@ -1654,7 +1654,6 @@ impl StokesSolver {
 mod tests {
     use super::*;
 
-    /// The moment form equals direct particle quadrature of `Bᵀ C B`.
     /// A constant pressure is free in a closed box (every boundary node's
     /// normal velocity fixed), with or without periodic sides, and is not
     /// once one side is open.
@@ -1721,6 +1720,7 @@ mod tests {
         assert_eq!(untouched, [9.0; 5]);
     }
 
+    /// The moment form equals direct particle quadrature of `Bᵀ C B`.
     #[test]
     fn moments_match_direct_quadrature() {
         let (hx, hz) = (0.3, 0.7);

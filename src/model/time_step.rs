@@ -138,9 +138,10 @@ impl Model {
     /// over 30 steps), except after a speed-estimating solve, which replaced
     /// `x_n`. Without yield, the pressure iteration's first pressure
     /// extrapolated in time through the last three solves
-    /// ([`PressureHistory`](crate::stokes::PressureHistory): measured on the viscous compression at 128²,
-    /// 10.2 → 7.4 passes over the factor a step), from no earlier than
-    /// the last wall event (a wall that stops changes the flow at once).
+    /// ([`PressureHistory`](crate::stokes::PressureHistory): measured on
+    /// the viscous compression at 128², 10.2 → 6.9 passes over the factor
+    /// a step), from no earlier than the last wall event (a wall that
+    /// stops changes the flow at once).
     pub(super) fn initial_guess(&mut self, plan: &StepPlan) {
         if self.terms.plastic {
             self.solution

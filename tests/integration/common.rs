@@ -57,6 +57,19 @@ pub fn run(name: &str, overrides: &[&str]) -> (Model, Vec<StepReport>) {
     (model, reports)
 }
 
+/// Largest relative difference of any probe at any step between two runs
+/// of the same steps.
+pub fn probe_difference(a: &[StepReport], b: &[StepReport]) -> f64 {
+    assert_eq!(a.len(), b.len(), "the same steps");
+    let mut worst: f64 = 0.0;
+    for (x, y) in a.iter().zip(b) {
+        for (u, v) in x.probes.iter().zip(&y.probes) {
+            worst = worst.max((u - v).abs() / v.abs().max(1e-300));
+        }
+    }
+    worst
+}
+
 /// Max over the run of |probe − analytic| / |analytic| for probe `k`
 /// ([`AnalyticError::max_relative`]).
 pub fn max_relative_error(reports: &[StepReport], k: usize) -> f64 {

@@ -3,7 +3,7 @@
 //! factorising every matrix, fewer factorisations where the matrix drifts,
 //! and no CG where it would not pay.
 
-use crate::common::{max_relative_error, run};
+use crate::common::{max_relative_error, probe_difference, run};
 
 /// Per-step CSV numbers of two runs of one scene, reuse on and off.
 fn compare(scene: &str, overrides: &[&str]) -> (f64, f64, f64, u64, u64) {
@@ -11,17 +11,10 @@ fn compare(scene: &str, overrides: &[&str]) -> (f64, f64, f64, u64, u64) {
     let without: Vec<&str> = overrides.iter().copied().chain(["solver.reuse_factor=false"]).collect();
     let (_, a) = run(scene, &with);
     let (_, b) = run(scene, &without);
-    assert_eq!(a.len(), b.len(), "{scene}: the same steps");
-    let mut probe_difference: f64 = 0.0;
-    for (x, y) in a.iter().zip(&b) {
-        for (u, v) in x.probes.iter().zip(&y.probes) {
-            probe_difference = probe_difference.max((u - v).abs() / v.abs().max(1e-300));
-        }
-    }
     let factorisations = |r: &[vepic::model::StepReport]| r.iter().map(|s| s.linear.factorisations).sum::<u64>();
     let cg = a.iter().map(|s| s.linear.cg_iterations).sum::<u64>();
     (
-        probe_difference,
+        probe_difference(&a, &b),
         max_relative_error(&a, 0),
         max_relative_error(&b, 0),
         factorisations(&a) * 1000 / factorisations(&b).max(1),

@@ -4,7 +4,7 @@
 //! smooth, no more than a few per cent more where the pressure is noisy,
 //! and the same answers to the divergence tolerance.
 
-use crate::common::{load, max_relative_error};
+use crate::common::{load, max_relative_error, probe_difference};
 use vepic::model::{MaterialChange, Model, StepReport};
 
 /// The first `n` steps of a scene, and the model after them.
@@ -34,21 +34,11 @@ fn totals(reports: &[StepReport]) -> (usize, u64, u64) {
     )
 }
 
-/// Largest relative difference of any probe at any step between two runs.
-fn probe_difference(a: &[StepReport], b: &[StepReport]) -> f64 {
-    assert_eq!(a.len(), b.len(), "the same steps");
-    let mut worst: f64 = 0.0;
-    for (x, y) in a.iter().zip(b) {
-        for (u, v) in x.probes.iter().zip(&y.probes) {
-            worst = worst.max((u - v).abs() / v.abs().max(1e-300));
-        }
-    }
-    worst
-}
+/// A run's model after its steps, and their reports.
+type Run = (Model, Vec<StepReport>);
 
 /// `n` steps of a scene with the pressure extrapolated and with the last
-/// pressure: the models after them and their reports.
-type Run = (Model, Vec<StepReport>);
+/// pressure.
 fn both_models(scene: &str, overrides: &[&str], n: usize) -> (Run, Run) {
     let with: Vec<&str> = overrides
         .iter()
@@ -63,12 +53,6 @@ fn both_models(scene: &str, overrides: &[&str], n: usize) -> (Run, Run) {
     (first_steps(scene, &with, n), first_steps(scene, &without, n))
 }
 
-/// The reports of [`both_models`].
-fn both(scene: &str, overrides: &[&str], n: usize) -> (Vec<StepReport>, Vec<StepReport>) {
-    let ((_, a), (_, b)) = both_models(scene, overrides, n);
-    (a, b)
-}
-
 /// §4 viscous compression at 64² over 60 steps, a smooth flow but for the
 /// elements the sample's front enters. Measured: 81 pressure iterations
 /// against 122 (664 per mille), 371 passes over the factor against 563
@@ -80,7 +64,7 @@ fn both(scene: &str, overrides: &[&str], n: usize) -> (Vec<StepReport>, Vec<Step
 /// passes, the difference within 3× the measured.
 #[test]
 fn extrapolated_pressure_saves_iterations_in_the_compression() {
-    let (a, b) = both("compression-viscous.toml", &[], 60);
+    let ((_, a), (_, b)) = both_models("compression-viscous.toml", &[], 60);
     let ((it_a, passes_a, f_a), (it_b, passes_b, f_b)) = (totals(&a), totals(&b));
     let difference = probe_difference(&a, &b);
     let (error_a, error_b) = (max_relative_error(&a, 0), max_relative_error(&b, 0));
@@ -110,7 +94,7 @@ fn extrapolated_pressure_saves_iterations_in_the_compression() {
 /// the difference within 3× the measured.
 #[test]
 fn extrapolated_pressure_saves_iterations_in_convection() {
-    let (a, b) = both("blankenbach-1a.toml", &[], 40);
+    let ((_, a), (_, b)) = both_models("blankenbach-1a.toml", &[], 40);
     let ((it_a, passes_a, _), (it_b, passes_b, _)) = (totals(&a), totals(&b));
     let difference = probe_difference(&a, &b);
     println!(
