@@ -498,6 +498,18 @@ impl PressureHistory {
 
 const SKIP: u32 = u32::MAX;
 
+/// The entries `8 i + j` of an element matrix that the assembly keeps, in
+/// that order: the lower triangle in the equation numbering (`q_i ≥ q_j`,
+/// both free), the only ones the gather reads (the factorisation takes the
+/// lower triangle); 36 of the 64 where the eight components are free and
+/// distinct.
+fn kept_entries(q: &[u32; 8]) -> impl Iterator<Item = usize> + '_ {
+    (0..64).filter(move |&f| {
+        let (r, c) = (q[f / 8], q[f % 8]);
+        r != SKIP && c != SKIP && r >= c
+    })
+}
+
 /// The velocity system for one mesh topology and constraint pattern.
 pub struct StokesSolver {
     /// Equation number of each (node, component), or `SKIP` when fixed.
@@ -505,10 +517,15 @@ pub struct StokesSolver {
     n_equations: usize,
     /// Lower-triangle CSC pattern of the velocity system.
     pattern: SymbolicSparseColMat<u32>,
-    /// The assembly as a gather: the entries `gather[gather_start[k]..gather_start[k + 1]]`
-    /// of the element matrices (`64 e + 8 i + j`), in element order, sum to `values[k]`.
+    /// The assembly as a gather: the kept element-matrix entries
+    /// `gather[gather_start[k]..gather_start[k + 1]]` (`kept_per_element · e + slot`,
+    /// [`kept_entries`]), in element order, sum to `values[k]`.
     gather_start: Vec<u32>,
     gather: Vec<u32>,
+    /// Slots per element in `element_entries`: the most entries any
+    /// element's matrix contributes (36 of 64, the lower triangle, where
+    /// all eight components are free and distinct).
+    kept_per_element: usize,
     /// For each element, the equations of its eight local velocity components (or `SKIP`).
     element_eqs: Vec<[u32; 8]>,
     symbolic: SymbolicCholesky<u32>,
@@ -519,8 +536,11 @@ pub struct StokesSolver {
     pub settings: StokesSettings,
     /// Largest element velocity gradient of any solve so far.
     rate_reference: f64,
-    /// Element matrices of the last assembly (a reused buffer).
-    element_matrices: Vec<[f64; 64]>,
+    /// The kept entries of the element matrices of the last assembly and
+    /// each element's right-hand side with the prescribed velocities moved
+    /// over (buffers reused between assemblies).
+    element_entries: Vec<f64>,
+    element_rhs: Vec<[f64; 8]>,
     /// The matrix values `l_values` is the factor of (empty: none yet): an
     /// assembly that gives the same values bit for bit (a constant
     /// viscosity at fixed integration points, a linear scene's steps)
@@ -688,26 +708,24 @@ impl StokesSolver {
             let k = row_idx[start..end].binary_search(&r).expect("entry in pattern");
             (start + k) as u32
         };
-        let scatter: Vec<[u32; 64]> = element_eqs
+        // Each element's kept entries and the matrix entry each adds to.
+        let kept_per_element = element_eqs.iter().map(|q| kept_entries(q).count()).max().unwrap_or(0);
+        let mut scatter = vec![SKIP; n_el * kept_per_element];
+        for (q, s) in element_eqs
             .iter()
-            .map(|q| {
-                let mut s = [SKIP; 64];
-                for i in 0..8 {
-                    for j in 0..8 {
-                        if q[i] != SKIP && q[j] != SKIP && q[i] >= q[j] {
-                            s[8 * i + j] = position(q[i], q[j]);
-                        }
-                    }
-                }
-                s
-            })
-            .collect();
+            .zip(scatter.chunks_exact_mut(kept_per_element.max(1)))
+        {
+            for (slot, flat) in kept_entries(q).enumerate() {
+                s[slot] = position(q[flat / 8], q[flat % 8]);
+            }
+        }
         let nnz = row_idx.len();
         // The scatter inverted: for each matrix entry, the element-matrix
-        // entries that add up to it, in element order (the order of the
-        // serial scatter, so the sums are the same to the bit).
+        // entries that add up to it, in element order and within an element
+        // in the order `8 i + j` (the order of the serial scatter, so the
+        // sums are the same to the bit).
         let mut gather_start = vec![0u32; nnz + 1];
-        for &pos in scatter.iter().flatten() {
+        for &pos in &scatter {
             if pos != SKIP {
                 gather_start[pos as usize + 1] += 1;
             }
@@ -717,9 +735,11 @@ impl StokesSolver {
         }
         let mut next = gather_start.clone();
         let mut gather = vec![0u32; gather_start[nnz] as usize];
-        for (flat, &pos) in scatter.iter().flatten().enumerate() {
+        for (flat, &pos) in scatter.iter().enumerate() {
             if pos != SKIP {
-                gather[next[pos as usize] as usize] = flat as u32;
+                gather[next[pos as usize] as usize] = u32::try_from(flat).map_err(|_| {
+                    StokesError::Factorisation("the mesh has more than 2³² element-matrix entries".into())
+                })?;
                 next[pos as usize] += 1;
             }
         }
@@ -775,7 +795,9 @@ impl StokesSolver {
             par,
             settings: StokesSettings::default(),
             rate_reference: 0.0,
-            element_matrices: Vec::new(),
+            kept_per_element,
+            element_entries: Vec::new(),
+            element_rhs: Vec::new(),
             factored_values: Vec::new(),
             skip_reuse: 0,
             failures: 0,
@@ -919,6 +941,7 @@ impl StokesSolver {
 
         // Element penalties κ_e and keep factors k_e.
         let (kappa, keep): (Vec<f64>, Vec<f64>) = (0..n_el)
+            .into_par_iter()
             .map(|e| {
                 let (hx, hz) = mesh.element_size(e);
                 let eta_mean = coeffs.viscosity_moments[e][0] / (hx * hz);
@@ -932,82 +955,103 @@ impl StokesSolver {
             })
             .unzip();
 
-        // Element matrices (viscous part from particle moments plus the penalty).
-        // The element matrices go into a buffer kept between assemblies (4 MB
-        // at 128 × 64: allocating it each Picard iteration cost page faults).
-        let mut elements = std::mem::take(&mut self.element_matrices);
-        elements.resize(n_el, [0.0; 64]);
-        elements.par_iter_mut().enumerate().for_each(|(e, out)| {
-            let (hx, hz) = mesh.element_size(e);
-            let mut k = element_stiffness(hx, hz, &coeffs.viscosity_moments[e]);
-            let b = divergence_operator(hx, hz);
-            let s = kappa[e] * hx * hz;
-            for i in 0..8 {
-                for j in 0..8 {
-                    k[8 * i + j] += s * b[i] * b[j];
+        // Element matrices (viscous part from particle moments plus the
+        // penalty), each element in parallel. Only the entries the gather
+        // reads are stored ([`kept_entries`]: 288 of 512 bytes an element;
+        // at 256² the buffer is 19 MB, written here and read back below,
+        // where the whole matrices were 34 MB), and the element's
+        // right-hand side with the prescribed velocities moved over, which
+        // needs the rest, is formed here too. The buffers are kept between
+        // assemblies (allocating them each Picard iteration cost page
+        // faults).
+        let kept = self.kept_per_element.max(1);
+        let mut entries = std::mem::take(&mut self.element_entries);
+        entries.resize(n_el * kept, 0.0);
+        let mut element_rhs = std::mem::take(&mut self.element_rhs);
+        element_rhs.resize(n_el, [0.0; 8]);
+        let (equation, element_eqs) = (&self.equation, &self.element_eqs);
+        entries
+            .par_chunks_exact_mut(kept)
+            .zip(element_rhs.par_iter_mut())
+            .enumerate()
+            .for_each(|(e, (out, rhs))| {
+                let (hx, hz) = mesh.element_size(e);
+                let mut k = element_stiffness(hx, hz, &coeffs.viscosity_moments[e]);
+                let b = divergence_operator(hx, hz);
+                let s = kappa[e] * hx * hz;
+                for i in 0..8 {
+                    for j in 0..8 {
+                        k[8 * i + j] += s * b[i] * b[j];
+                    }
                 }
-            }
-            if let Some(t) = coeffs.tangent.get(e) {
-                for (kv, tv) in k.iter_mut().zip(t) {
-                    *kv += tv;
+                if let Some(t) = coeffs.tangent.get(e) {
+                    for (kv, tv) in k.iter_mut().zip(t) {
+                        *kv += tv;
+                    }
                 }
-            }
-            if let Some(&st) = coeffs.surface_stiffness.get(e)
-                && st > 0.0
-            {
-                // v_z of the top-right (local 2) and top-left (local 3) nodes.
-                let (a, b) = (5, 7);
-                let d = st * hx / 3.0;
-                k[8 * a + a] += d;
-                k[8 * b + b] += d;
-                k[8 * a + b] += 0.5 * d;
-                k[8 * b + a] += 0.5 * d;
-            }
-            *out = k;
-        });
+                if let Some(&st) = coeffs.surface_stiffness.get(e)
+                    && st > 0.0
+                {
+                    // v_z of the top-right (local 2) and top-left (local 3) nodes.
+                    let (a, b) = (5, 7);
+                    let d = st * hx / 3.0;
+                    k[8 * a + a] += d;
+                    k[8 * b + b] += d;
+                    k[8 * a + b] += 0.5 * d;
+                    k[8 * b + a] += 0.5 * d;
+                }
+                let q = &element_eqs[e];
+                for (o, f) in out.iter_mut().zip(kept_entries(q)) {
+                    *o = k[f];
+                }
+                // Right-hand side without the pressure term: body force and
+                // the prescribed values moved to the right.
+                let nodes = mesh.element_nodes(e);
+                let mut fixed_local = [0.0f64; 8];
+                let mut any_fixed = false;
+                for a in 0..4 {
+                    for c in 0..2 {
+                        let g = 2 * nodes[a] + c;
+                        let v = constraints.fixed[2 * mesh.periodic_node(nodes[a]) + c].or(constraints.fixed[g]);
+                        fixed_local[2 * a + c] = match (equation[g], v) {
+                            (SKIP, Some(v)) => {
+                                any_fixed |= v != 0.0;
+                                v
+                            }
+                            _ => 0.0,
+                        };
+                    }
+                }
+                let f = &coeffs.force[e];
+                for i in 0..8 {
+                    let mut r = f[i];
+                    if any_fixed {
+                        for j in 0..8 {
+                            r -= k[8 * i + j] * fixed_local[j];
+                        }
+                    }
+                    rhs[i] = r;
+                }
+            });
         // Each matrix entry gathers its element contributions: in parallel,
         // and summed in element order as a serial scatter would.
-        let flat = elements.as_flattened();
         let (start, gather) = (&self.gather_start, &self.gather);
         self.values.par_iter_mut().enumerate().for_each(|(k, v)| {
             let sources = &gather[start[k] as usize..start[k + 1] as usize];
-            *v = sources.iter().fold(0.0, |acc, &f| acc + flat[f as usize]);
+            *v = sources.iter().fold(0.0, |acc, &f| acc + entries[f as usize]);
         });
-        // Right-hand side without the pressure term: body force and the
-        // prescribed values moved to the right.
+        // The elements' right-hand sides summed into the equations, in
+        // element order.
         let mut rhs_base = vec![0.0; self.n_equations];
-        let mut fixed_local = [0.0f64; 8];
-        for (e, ke) in elements.iter().enumerate() {
-            let nodes = mesh.element_nodes(e);
-            let mut any_fixed = false;
-            for a in 0..4 {
-                for c in 0..2 {
-                    let g = 2 * nodes[a] + c;
-                    let v = constraints.fixed[2 * mesh.periodic_node(nodes[a]) + c].or(constraints.fixed[g]);
-                    fixed_local[2 * a + c] = match (self.equation[g], v) {
-                        (SKIP, Some(v)) => {
-                            any_fixed |= v != 0.0;
-                            v
-                        }
-                        _ => 0.0,
-                    };
+        for (q, r) in element_eqs.iter().zip(&element_rhs) {
+            for (&qi, &ri) in q.iter().zip(r) {
+                if qi != SKIP {
+                    rhs_base[qi as usize] += ri;
                 }
-            }
-            let f = &coeffs.force[e];
-            for (i, &q) in self.element_eqs[e].iter().enumerate() {
-                if q == SKIP {
-                    continue;
-                }
-                let mut r = f[i];
-                if any_fixed {
-                    for j in 0..8 {
-                        r -= ke[8 * i + j] * fixed_local[j];
-                    }
-                }
-                rhs_base[q as usize] += r;
             }
         }
-        self.element_matrices = elements;
+        self.element_entries = entries;
+        self.element_rhs = element_rhs;
         Assembled { kappa, keep, rhs_base }
     }
 
