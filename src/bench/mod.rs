@@ -38,6 +38,10 @@ pub const PARTICLE_BYTES_PER_STEP: f64 = 26.0 + 32.0 + 36.0 + 24.0;
 /// add a few per cent at most and are left out of the floor.
 pub const FACTOR_PASS_BYTES_PER_ENTRY: f64 = 8.0;
 
+/// Fewest timed steps of one kind (one or two pressure iterations, no
+/// factorisation) whose median [`BenchRow::total_at_iterations`] reports.
+pub const MIN_CLASS_STEPS: usize = 3;
+
 /// One row of the bench table.
 #[derive(Clone, Debug)]
 pub struct BenchRow {
@@ -52,6 +56,12 @@ pub struct BenchRow {
     /// substitutions) per timed step.
     pub factorisations: f64,
     pub factor_passes: f64,
+    /// Mean pressure (augmented-Lagrangian) iterations per timed step.
+    pub pressure_iterations: f64,
+    /// The step's work held equal: median total of the timed steps with
+    /// exactly one (`[0]`) and exactly two (`[1]`) pressure iterations and
+    /// no factorisation, where at least [`MIN_CLASS_STEPS`] such steps ran.
+    pub total_at_iterations: [Option<f64>; 2],
     /// The solve's floor (assembly + factorisation + solve): the step's
     /// factorisations at the dense flop rate plus its passes over the
     /// factor at the copy bandwidth.
@@ -119,13 +129,20 @@ pub fn time_resolution(
     let mut model = Model::new(s.spec)?;
     let mut samples: Vec<StageTimes> = Vec::new();
     let mut error: Option<f64> = None;
-    let (mut factorisations, mut factor_passes) = (0u64, 0u64);
+    let (mut factorisations, mut factor_passes, mut pressure_iterations) = (0u64, 0u64, 0usize);
+    let mut at_iterations: [Vec<f64>; 2] = Default::default();
     for k in 0..warmup + steps {
         let r = model.step().with_context(|| format!("bench at {n}²"))?;
         if k >= warmup {
-            samples.push(r.times);
             factorisations += r.linear.factorisations;
             factor_passes += r.linear.factor_passes;
+            pressure_iterations += r.stokes.pressure_iterations;
+            if r.linear.factorisations == 0
+                && let Some(class) = at_iterations.get_mut(r.stokes.pressure_iterations.wrapping_sub(1))
+            {
+                class.push(r.times.total);
+            }
+            samples.push(r.times);
             if let (Some(a), Some(v)) = (
                 r.analytic.iter().flatten().next(),
                 r.analytic.iter().position(Option::is_some),
@@ -140,6 +157,8 @@ pub fn time_resolution(
     let factor_flops = model.factor_flops();
     let per_step = |count: u64| count as f64 / steps.max(1) as f64;
     let (factorisations, factor_passes) = (per_step(factorisations), per_step(factor_passes));
+    let pressure_iterations = per_step(pressure_iterations as u64);
+    let total_at_iterations = at_iterations.map(|class| (class.len() >= MIN_CLASS_STEPS).then(|| sweep::median(class)));
     let solve_floor_s = factorisations * factor_flops / rates.1
         + factor_passes * factor_nnz as f64 * FACTOR_PASS_BYTES_PER_ENTRY / rates.0;
     let floor_s = model.swarm().len() as f64 * PARTICLE_BYTES_PER_STEP / rates.0 + solve_floor_s;
@@ -152,6 +171,8 @@ pub fn time_resolution(
         times,
         factorisations,
         factor_passes,
+        pressure_iterations,
+        total_at_iterations,
         solve_floor_s,
         floor_s,
         peak_memory: sweep::proc_status_bytes("VmHWM:"),
@@ -167,13 +188,15 @@ fn reset_peak_memory() {
     let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
-/// Timed steps and warm-up steps at `n²` elements: fewer where one step
+/// Warm-up steps and timed steps at `n²` elements: fewer where one step
 /// takes seconds (512² and up), so the full table stays within minutes.
+/// Forty timed steps below that, so that the steps of each kind (one or
+/// two pressure iterations) are enough for their own medians.
 fn step_counts(quick: bool, n: usize) -> (usize, usize) {
     match (quick, n) {
         (true, _) => (2, 5),
         (false, n) if n >= 512 => (2, 4),
-        _ => (3, 15),
+        _ => (3, 40),
     }
 }
 
@@ -209,18 +232,20 @@ pub fn run_bench(
         rows.push(time_resolution(&scene, n, per_cell, warmup, steps, rates)?);
     }
     let mut csv = format!(
-        "resolution,particles,equations,factor_nnz,factor_mflop,factorisations_per_step,factor_passes_per_step{},total_ms,assembly_factorisation_solve_ms,solve_floor_ms,floor_ms,ratio_to_floor,peak_memory_mib,max_rel_error\n",
+        "resolution,particles,equations,factor_nnz,factor_mflop,factorisations_per_step,factor_passes_per_step,pressure_iterations_per_step{},total_ms,one_iteration_total_ms,two_iteration_total_ms,assembly_factorisation_solve_ms,solve_floor_ms,floor_ms,ratio_to_floor,peak_memory_mib,max_rel_error\n",
         Stage::header(",", "_ms")
     );
     let stage_columns: String = Stage::ALL.iter().map(|s| format!(" | {} ms", s.label())).collect();
     let mut md = format!(
         "Scene: {title} — {per_cell} particles per cell; median of the timed steps after the warm-up ones \
-         (15 after 3; 4 after 2 from 512² up).\n\
+         (40 after 3; 4 after 2 from 512² up).\n\
          Machine: {threads} threads, copy bandwidth {bandwidth:.2} GB/s, dense Cholesky {flops:.2} GFLOP/s.\n\
          A+F+S = assembly + factorisation + solve; its floor is the step's factorisations at the dense rate \
-         plus its passes over the factor (forward or back substitutions) at the copy bandwidth. Peak: resident memory while the resolution ran.\n\n\
-         | elements | particles | equations | nnz(L) | MFLOP | factorisations | factor passes{stage_columns} | **total ms** | A+F+S ms | A+F+S floor ms | × A+F+S floor | floor ms | × floor | peak MiB | max rel. error |\n\
-         |---|---|---|---|---|---|---|{dashes}---|---|---|---|---|---|---|---|\n",
+         plus its passes over the factor (forward or back substitutions) at the copy bandwidth. Peak: resident memory while the resolution ran. \
+         1 it. / 2 it.: the median total of the steps with one / two pressure iterations and no factorisation \
+         (the work of a step held equal; blank where fewer than {MIN_CLASS_STEPS} such steps ran).\n\n\
+         | elements | particles | equations | nnz(L) | MFLOP | factorisations | factor passes | pressure iterations{stage_columns} | **total ms** | 1 it. ms | 2 it. ms | A+F+S ms | A+F+S floor ms | × A+F+S floor | floor ms | × floor | peak MiB | max rel. error |\n\
+         |---|---|---|---|---|---|---|---|{dashes}---|---|---|---|---|---|---|---|---|---|\n",
         title = scene.title,
         threads = rayon::current_num_threads(),
         bandwidth = rates.0 / 1e9,
@@ -235,8 +260,11 @@ pub fn run_bench(
         let t = &r.times;
         let err = r.error.map_or(String::new(), |e| format!("{:.3e}", e));
         let solve_s = t.get(Stage::Assembly) + t.get(Stage::Factorisation) + t.get(Stage::Solve);
+        let class_ms = |k: usize, digits: usize| {
+            r.total_at_iterations[k].map_or(String::new(), |v| format!("{:.*}", digits, 1e3 * v))
+        };
         csv.push_str(&format!(
-            "{},{},{},{},{:.2},{:.2},{:.2}{},{:.3},{:.3},{:.3},{:.3},{:.2},{},{}\n",
+            "{},{},{},{},{:.2},{:.2},{:.2},{:.2}{},{:.3},{},{},{:.3},{:.3},{:.3},{:.2},{},{}\n",
             r.resolution * r.resolution,
             r.particles,
             r.equations,
@@ -244,8 +272,11 @@ pub fn run_bench(
             r.factor_flops / 1e6,
             r.factorisations,
             r.factor_passes,
+            r.pressure_iterations,
             t.cells_ms(",", 3),
             1e3 * t.total,
+            class_ms(0, 3),
+            class_ms(1, 3),
             1e3 * solve_s,
             1e3 * r.solve_floor_s,
             1e3 * r.floor_s,
@@ -254,15 +285,18 @@ pub fn run_bench(
             err
         ));
         md.push_str(&format!(
-            "| {n}² | {} | {} | {} | {:.1} | {:.2} | {:.2}{} | **{:.2}** | {:.2} | {:.2} | {:.1} | {:.2} | {:.1} | {} | {} |\n",
+            "| {n}² | {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2}{} | **{:.2}** | {} | {} | {:.2} | {:.2} | {:.1} | {:.2} | {:.1} | {} | {} |\n",
             r.particles,
             r.equations,
             r.factor_nnz,
             r.factor_flops / 1e6,
             r.factorisations,
             r.factor_passes,
+            r.pressure_iterations,
             t.cells_ms(" | ", 2),
             1e3 * t.total,
+            class_ms(0, 2),
+            class_ms(1, 2),
             1e3 * solve_s,
             1e3 * r.solve_floor_s,
             solve_s / r.solve_floor_s,
@@ -273,19 +307,63 @@ pub fn run_bench(
             n = r.resolution
         ));
     }
-    if rows.len() >= 2 {
-        let (a, b) = (&rows[0], &rows[rows.len() - 1]);
-        let growth = (b.times.total / a.times.total).ln() / ((b.resolution as f64 / a.resolution as f64).powi(2)).ln();
-        md.push_str(&format!(
-            "\nCost grows as N^{growth:.2} in the number of elements N from {}² to {}².\n",
-            a.resolution, b.resolution
-        ));
-    }
+    md.push_str(&growth_lines(&rows));
     std::fs::write(out.join("bench.csv"), &csv)
         .with_context(|| format!("writing {}", out.join("bench.csv").display()))?;
     std::fs::write(out.join("bench.md"), &md).with_context(|| format!("writing {}", out.join("bench.md").display()))?;
     std::io::stdout().write_all(md.as_bytes())?;
     Ok(())
+}
+
+/// The exponent `g` of `cost ∝ N^g` between two resolutions (`N` elements).
+fn growth_exponent(a: (usize, f64), b: (usize, f64)) -> f64 {
+    (b.1 / a.1).ln() / ((b.0 as f64 / a.0 as f64).powi(2)).ln()
+}
+
+/// The cost growth under the timing table: of the median step from the
+/// first resolution to the last, and of the median step of each kind (one
+/// or two pressure iterations, no factorisation) between the first and
+/// last resolutions that ran enough steps of it.
+///
+/// The kinds are there because at a fixed step a finer mesh is not the
+/// same work per step: a material front crosses more elements per step,
+/// and each element it enters starts with a pressure the extrapolation in
+/// time cannot follow (`stokes::PressureHistory`), so more of the steps
+/// take a second pressure iteration (in the viscous compression, 15 % at
+/// 32² against 91 % at 256²). The median step then changes kind between
+/// the ends of the table, and its growth mixes the solver's cost with the
+/// count of its iterations.
+fn growth_lines(rows: &[BenchRow]) -> String {
+    let mut out = String::new();
+    let (Some(a), Some(b)) = (rows.first(), rows.last()) else {
+        return out;
+    };
+    if rows.len() < 2 {
+        return out;
+    }
+    out.push_str(&format!(
+        "\nCost grows as N^{:.2} in the number of elements N from {}² to {}².\n",
+        growth_exponent((a.resolution, a.times.total), (b.resolution, b.times.total)),
+        a.resolution,
+        b.resolution
+    ));
+    for (k, kind) in ["one pressure iteration", "two pressure iterations"].iter().enumerate() {
+        let ran: Vec<(usize, f64)> = rows
+            .iter()
+            .filter_map(|r| r.total_at_iterations[k].map(|t| (r.resolution, t)))
+            .collect();
+        if let (Some(&first), Some(&last)) = (ran.first(), ran.last())
+            && last.0 > first.0
+        {
+            out.push_str(&format!(
+                "A step of {kind} (no factorisation) grows as N^{:.2} from {}² to {}².\n",
+                growth_exponent(first, last),
+                first.0,
+                last.0
+            ));
+        }
+    }
+    out
 }
 
 /// `vepic bench`: the speed-against-error sweep over the benchmark scenes
@@ -350,4 +428,64 @@ pub fn sweep_and_report(
     }
     std::io::stdout().write_all(md.as_bytes())?;
     Ok(runs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(resolution: usize, total: f64, at: [Option<f64>; 2]) -> BenchRow {
+        BenchRow {
+            resolution,
+            particles: 0,
+            equations: 0,
+            factor_nnz: 0,
+            factor_flops: 0.0,
+            times: {
+                let mut t = StageTimes::default();
+                t.total = total;
+                t
+            },
+            factorisations: 0.0,
+            factor_passes: 0.0,
+            pressure_iterations: 1.0,
+            total_at_iterations: at,
+            solve_floor_s: 0.0,
+            floor_s: 0.0,
+            peak_memory: None,
+            error: None,
+        }
+    }
+
+    /// The growth lines: 64× the elements at 64× and 128× the cost is N^1
+    /// and N^(1 + 1/6); a kind of step is compared between the first and
+    /// last resolutions that ran it, and left out where fewer than two did.
+    #[test]
+    fn growth_lines_compare_each_kind_of_step_where_it_ran() {
+        let rows = [
+            row(32, 1e-3, [Some(1e-3), None]),
+            row(64, 5e-3, [Some(4e-3), Some(8e-3)]),
+            row(256, 128e-3, [Some(64e-3), Some(256e-3)]),
+        ];
+        let text = growth_lines(&rows);
+        let lines: Vec<&str> = text.lines().filter(|l| !l.is_empty()).collect();
+        assert_eq!(
+            lines,
+            [
+                "Cost grows as N^1.17 in the number of elements N from 32² to 256².",
+                "A step of one pressure iteration (no factorisation) grows as N^1.00 from 32² to 256².",
+                // 8 → 256 ms for 16× the elements: N^1.25.
+                "A step of two pressure iterations (no factorisation) grows as N^1.25 from 64² to 256².",
+            ]
+        );
+        let only_one = [row(32, 1e-3, [Some(1e-3), None]), row(64, 4e-3, [None, Some(5e-3)])];
+        assert_eq!(
+            growth_lines(&only_one)
+                .lines()
+                .filter(|l| l.starts_with("A step"))
+                .count(),
+            0
+        );
+        assert_eq!(growth_lines(&rows[..1]), "");
+    }
 }

@@ -405,7 +405,8 @@ pub fn swarm_bytes(s: &Swarm) -> usize {
     f + history + 2 * s.material.len() + 4 * s.element.len() + 8 * s.cell_start.len()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median (the upper one of an even count; NaN for none).
+pub fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }

@@ -192,6 +192,14 @@ fn cli_sweep_measures_peak_rss_and_timing_mode_still_works() {
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let unique: std::collections::HashSet<&&str> = header.iter().collect();
     assert_eq!(unique.len(), header.len(), "{header:?}");
+    // Every step makes at least one pressure iteration.
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    let k = header
+        .iter()
+        .position(|&c| c == "pressure_iterations_per_step")
+        .unwrap();
+    let iterations: f64 = row[k].parse().unwrap();
+    assert!(iterations >= 1.0, "{iterations} pressure iterations a step");
 }
 
 /// Every case of every benchmark scene, quick and full, is a valid scene
