@@ -632,6 +632,11 @@ struct Progress {
     /// yield law their errors are split at the first yielding step.
     scene_yields: bool,
     first_yield: Option<u64>,
+    /// The first step beyond the Jaumann bound (step, time), the most
+    /// particles beyond it in a step, and the last step's count.
+    jaumann_from: Option<(u64, f64)>,
+    jaumann_most: usize,
+    jaumann_last: usize,
     probes: Vec<ProbeError>,
 }
 
@@ -653,6 +658,9 @@ impl Progress {
             time_unit: scene.time_unit.clone(),
             scene_yields: model.terms().plastic,
             first_yield: None,
+            jaumann_from: None,
+            jaumann_most: 0,
+            jaumann_last: 0,
             probes: vec![ProbeError::default(); model.probes().len()],
         }
     }
@@ -710,6 +718,13 @@ impl Progress {
             }
             lines.push(line);
         }
+        if let Some((step, time)) = self.jaumann_from {
+            lines.push(format!(
+                "  beyond the Jaumann bound (√J₂ > μ) from step {step} (t = {time:.6e} {}) on, in up to {} particles: \
+                 the Jaumann-rate model is unstable there",
+                self.time_unit, self.jaumann_most
+            ));
+        }
         lines
     }
 }
@@ -723,6 +738,17 @@ impl StepSink for Progress {
             // Shown even with --quiet: an accepted step that did not converge.
             bar.suspend(|| eprintln!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
         }
+        if self.jaumann_last == 0
+            && let Some(w) = r.jaumann_warning(model.swarm().len())
+        {
+            // Shown even with --quiet, once each time the stress crosses the bound.
+            bar.suspend(|| eprintln!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
+        }
+        if r.over_jaumann_bound > 0 && self.jaumann_from.is_none() {
+            self.jaumann_from = Some((r.step, r.time));
+        }
+        self.jaumann_most = self.jaumann_most.max(r.over_jaumann_bound);
+        self.jaumann_last = r.over_jaumann_bound;
         if self.scene_yields && self.first_yield.is_none() && r.nonlinear.yielding > 0 {
             self.first_yield = Some(r.step);
         }

@@ -29,7 +29,9 @@
 //!   solver/stokes/{pressure_iterations,divergence_residual,factorisations,cg_iterations}
 //!   solver/times                   Scalars, one series per stage (ms), in step order: the names
 //!                                  of `timing::Stage` (particle_pass … population), then total
-//!   solver/step/{dt,max_speed,particles,added,removed}
+//!   solver/step/{dt,max_speed,particles,added,removed,over_jaumann_bound}
+//!                                  (the last: particles whose stress lies beyond the Jaumann
+//!                                  bound √J₂ > μ, `StepReport::over_jaumann_bound`)
 //! ```
 //!
 //! Timelines: `step` (sequence, 1 for the first step) and `model_time`, a
@@ -478,6 +480,7 @@ impl Recorder {
         self.scalar("solver/step/particles", model.swarm().len() as f64)?;
         self.scalar("solver/step/added", r.population.added as f64)?;
         self.scalar("solver/step/removed", r.population.removed as f64)?;
+        self.scalar("solver/step/over_jaumann_bound", r.over_jaumann_bound as f64)?;
         Ok(())
     }
 

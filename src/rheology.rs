@@ -363,6 +363,36 @@ pub fn rotate_history(txx: f64, txz: f64, w: f64, h: f64) -> (f64, f64) {
     (c * txx + s * txz, c * txz - s * txx)
 }
 
+/// Whether a stored 2-D deviatoric stress `(τ_xx, τ_xz)` lies beyond the
+/// Jaumann bound of a material with shear modulus `mu`: `√J₂ > μ`, with
+/// `√J₂ = (τ_xx² + τ_xz²)^{1/2}` ([`invariant`]), i.e. a principal stress
+/// difference `σ₁ − σ₂ = 2√J₂` above `2μ`.
+///
+/// Derivation. The Jaumann rate adds the spin terms `W τ − τ W` to the
+/// stress rate ([`rotate_history`]: to first order `τ̇_xz` gains
+/// `−2 W_xz τ_xx`). In the principal frame of the stress,
+/// `τ = diag(s, −s)` with `s = √J₂`, a small velocity perturbation with
+/// strain rate `D_xz` and spin `W_xz` loads the shear stress elastically at
+/// `τ̇_xz = 2μ D_xz − 2 s W_xz`. The two simple shears along the principal
+/// axes have `W_xz = ±D_xz`, so their incremental shear moduli are `μ − s`
+/// and `μ + s`: beyond `s = μ` a shear along one principal axis unloads the
+/// material instead of loading it, the elastic part of the incremental law
+/// is no longer positive definite, and a perturbation of that shape grows
+/// instead of being resisted. It is a property of the Jaumann-rate
+/// (hypo-elastic) model at elastic strains of order one (`s = μ` is an
+/// elastic shear strain of 1/2), not of the scheme: no step length or mesh
+/// removes it. Measured in the §4 visco-elastic compression at 32², where
+/// the sample's uniaxial stress gives `√J₂ = p` and the analytic pressure
+/// reaches `μ` at t = 0.404 s: two runs whose μ differ by 1e-10 agree to
+/// 1e-11 in Vx until t ≈ 0.44 s and then part by ×1.2–1.3 a step; at
+/// dt = 2.5e-4 s the Vx error passes 1 % at t = 0.471 s (at dt = 1e-3 s the
+/// growth has too few steps left to show before t = 0.5 s); with the spin
+/// terms switched off the same run stays within 9e-4 to the end.
+#[inline]
+pub fn beyond_jaumann_bound(txx: f64, txz: f64, mu: f64) -> bool {
+    invariant(txx, txz) > mu
+}
+
 /// The yield scale `λ = η'/η_eff ∈ (0, 1]` of a particle (eqs. 33–36).
 ///
 /// Derivation. With the history, the trial stress is

@@ -680,6 +680,13 @@ impl State {
                 if let Some(w) = &report.nonlinear.warning {
                     self.warning = Some(format!("step {} (t = {:.6e}): {w}", report.step, report.time));
                 }
+                // Once each time the stress crosses the Jaumann bound.
+                let before = self.report.as_ref().map_or(0, |r| r.over_jaumann_bound);
+                if before == 0
+                    && let Some(w) = report.jaumann_warning(self.model.swarm().len())
+                {
+                    self.warning = Some(format!("step {} (t = {:.6e}): {w}", report.step, report.time));
+                }
                 for (i, s) in self.probes.iter_mut().enumerate() {
                     s.times.push(report.time);
                     s.values.push(report.probes.get(i).copied().unwrap_or(f64::NAN));

@@ -45,6 +45,8 @@ mod time_step;
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 pub use advect::MAX_ASPECT_RATIO;
 pub use boundary_terms::LithostaticColumn;
 pub use time_step::{COURANT_TOLERANCE, MAX_REDOS};
@@ -195,12 +197,35 @@ pub struct StepReport {
     pub profiles: Vec<ProfileValues>,
     pub max_speed: f64,
     pub nonlinear: NonlinearStats,
+    /// Particles whose stored deviatoric stress at the step's end exceeds
+    /// their material's shear modulus, `√J₂ > μ`: beyond that bound the
+    /// Jaumann-rate model is unstable (a shear along a principal axis
+    /// unloads it, [`crate::rheology::beyond_jaumann_bound`]), so results
+    /// there are outside the model's validity. 0 without elasticity.
+    pub over_jaumann_bound: usize,
     /// Solves discarded because of the step length (0 when the step is
     /// chosen after the solve): where the solve needs the step first (free
     /// surface, stabilisation, elasticity without smoothing), the first step's
     /// speed-estimating solve, and each solve whose speed gave a Courant
     /// limit more than [`COURANT_TOLERANCE`] below the step it was made for.
     pub redone: usize,
+}
+
+impl StepReport {
+    /// The warning for a step whose stored stress lies beyond the Jaumann
+    /// bound in some particles ([`StepReport::over_jaumann_bound`]) out of
+    /// `particles`; `None` where none does.
+    pub fn jaumann_warning(&self, particles: usize) -> Option<String> {
+        (self.over_jaumann_bound > 0).then(|| {
+            format!(
+                "{} of {particles} particles carry a deviatoric stress above their shear modulus (√J₂ > μ, \
+                 an elastic shear strain above 1/2): beyond it the Jaumann-rate model is unstable (a shear \
+                 along a principal axis unloads it) and perturbations grow, so results from here on are \
+                 outside the model's validity",
+                self.over_jaumann_bound
+            )
+        })
+    }
 }
 
 /// The running model.
@@ -392,7 +417,7 @@ impl Model {
             }
         };
         let dt = self.step_length(&plan, max_speed)?; // 4. dt
-        self.update_stress_history(dt)?; // 5. stress history at t + dt
+        let over_jaumann_bound = self.update_stress_history(dt)?; // 5. stress history at t + dt
         let (time, surface_dt) = self.output_time(dt);
         let (probes, analytic) = crate::probe::evaluate_all(self, time, surface_dt); // 6. probes
         let profiles = self.evaluate_profiles(time, surface_dt);
@@ -417,6 +442,7 @@ impl Model {
             profiles,
             max_speed,
             nonlinear,
+            over_jaumann_bound,
             redone: plan.redone,
         })
     }
@@ -424,11 +450,12 @@ impl Model {
     /// Phase 5: each particle's stress and pressure at `t + dt` from the
     /// solve ([`update_history`]: eqs. 13–16 with the 2003 smoothing, yield
     /// of the stored stress, plastic strain); nothing in a scene without a
-    /// history.
-    fn update_stress_history(&mut self, dt: f64) -> Result<()> {
+    /// history. Returns how many particles' stored stress lies beyond the
+    /// Jaumann bound ([`StepReport::over_jaumann_bound`]).
+    fn update_stress_history(&mut self, dt: f64) -> Result<usize> {
         let history = &self.swarm.history;
         if !(history.has_stress() || history.has_pressure() || history.has_plastic()) {
-            return Ok(());
+            return Ok(0);
         }
         let start = Instant::now();
         let weights = if self.particle_viscosity.is_empty() {
@@ -451,20 +478,44 @@ impl Model {
             &self.solution,
             &self.coefficients.uniform_stress,
         );
-        self.stage_times.add_since(Stage::History, start);
         let history = &self.swarm.history;
-        if let Some(p) = history
-            .tau_xx
-            .iter()
-            .chain(&history.tau_xz)
-            .position(|v| !v.is_finite())
-        {
-            return Err(self.run_error(
-                Phase::Solve,
-                format!("the stress of particle {} is not finite", p % self.swarm.len()),
-            ));
+        if !history.has_stress() {
+            self.stage_times.add_since(Stage::History, start);
+            return Ok(0);
         }
-        Ok(())
+        // One pass: the first particle whose stress is not finite, and the
+        // count beyond the Jaumann bound (∞ for materials without memory).
+        let modulus: Vec<f64> = self
+            .materials
+            .iter()
+            .map(|m| m.shear_modulus.unwrap_or(f64::INFINITY))
+            .collect();
+        let material = &self.swarm.material;
+        let (not_finite, over) = history
+            .tau_xx
+            .par_iter()
+            .zip(&history.tau_xz)
+            .enumerate()
+            .map(|(p, (&txx, &txz))| {
+                let bad = (!(txx.is_finite() && txz.is_finite())).then_some(p);
+                let over = crate::rheology::beyond_jaumann_bound(txx, txz, modulus[material[p] as usize]);
+                (bad, usize::from(over))
+            })
+            .reduce(
+                || (None, 0),
+                |a, b| {
+                    let first = match (a.0, b.0) {
+                        (Some(x), Some(y)) => Some(x.min(y)),
+                        (x, y) => x.or(y),
+                    };
+                    (first, a.1 + b.1)
+                },
+            );
+        self.stage_times.add_since(Stage::History, start);
+        if let Some(p) = not_finite {
+            return Err(self.run_error(Phase::Solve, format!("the stress of particle {p} is not finite")));
+        }
+        Ok(over)
     }
 
     /// The time at which this step's outputs hold (module docs), and how far

@@ -32,7 +32,7 @@ impl CsvWriter {
         })?;
         let mut out = std::io::BufWriter::new(file);
         let mut header = String::from(
-            "step,time,dt,wall_s,pressure_iterations,divergence_residual,pressure_stalled,factorisations,cg_iterations,nonlinear_iterations,nonlinear_residual,nonlinear_converged,yielding,particles,added,removed,max_speed",
+            "step,time,dt,wall_s,pressure_iterations,divergence_residual,pressure_stalled,factorisations,cg_iterations,nonlinear_iterations,nonlinear_residual,nonlinear_converged,yielding,over_jaumann_bound,particles,added,removed,max_speed",
         );
         for stage in Stage::ALL {
             header.push_str(&format!(",{}_s", stage.name()));
@@ -57,7 +57,7 @@ impl CsvWriter {
     /// Appends one step and flushes it to disk.
     pub fn write(&mut self, model: &Model, r: &StepReport) -> Result<()> {
         let mut row = format!(
-            "{},{:.12e},{:.6e},{:.6e},{},{:.3e},{},{},{},{},{:.3e},{},{},{},{},{},{:.6e}",
+            "{},{:.12e},{:.6e},{:.6e},{},{:.3e},{},{},{},{},{:.3e},{},{},{},{},{},{},{:.6e}",
             r.step,
             r.time,
             r.dt,
@@ -71,6 +71,7 @@ impl CsvWriter {
             r.nonlinear.residual,
             u8::from(r.nonlinear.converged),
             r.nonlinear.yielding,
+            r.over_jaumann_bound,
             model.swarm().len(),
             r.population.added,
             r.population.removed,

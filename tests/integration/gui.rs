@@ -576,6 +576,41 @@ fn gui_step_warning_is_shown() {
     assert!(h.query_by_label_contains("did not converge").is_none());
 }
 
+/// The step whose stress first passes the Jaumann bound (√J₂ > μ) shows
+/// the warning the command line prints, once: a dismissed warning stays
+/// dismissed while the stress stays beyond it. (This coarse compression
+/// first has particles beyond it at step 14, t = 0.424 s.)
+#[test]
+fn gui_jaumann_bound_warning_is_shown_once() {
+    let o = [
+        "mesh.nx=16",
+        "mesh.nz=16",
+        "particles.per_cell=4",
+        "elasticity.dt_e=0.05",
+        "time.dt_max=0.05",
+        "time.courant=1",
+    ];
+    let mut h = harness(app("compression-viscoelastic.toml", &o, None));
+    h.run_steps(2);
+    for step in 1..=13 {
+        h.get_by_label("Step").click();
+        wait(&mut h, "a step below the bound", |f| f.step == step);
+        assert!(h.state().frame().warning.is_none(), "a warning at step {step}");
+    }
+    h.get_by_label("Step").click();
+    wait(&mut h, "the warning", |f| f.step == 14 && f.warning.is_some());
+    let w = h.state().frame().warning.clone().unwrap_or_default();
+    assert!(w.starts_with("step 14 (t = ") && w.contains("√J₂ > μ"), "{w}");
+    h.get_by_label("Dismiss").click();
+    wait(&mut h, "the warning dismissed", |f| f.warning.is_none());
+    h.get_by_label("Step").click();
+    wait(&mut h, "a step beyond the bound", |f| f.step == 15);
+    assert!(
+        h.state().frame().warning.is_none(),
+        "shown again while still beyond the bound"
+    );
+}
+
 /// What the panels persist comes back in the settings the window saves.
 #[test]
 fn gui_settings_come_back_from_the_panels() {

@@ -13,6 +13,7 @@ mod factor_reuse;
 mod flexure;
 #[cfg(feature = "gui")]
 mod gui;
+mod jaumann;
 mod lid_map;
 mod nonlinear;
 mod plasticity;
