@@ -609,6 +609,12 @@ fn gui_jaumann_bound_warning_is_shown_once() {
         h.state().frame().warning.is_none(),
         "shown again while still beyond the bound"
     );
+    // The status bar still says so.
+    h.run_steps(2);
+    assert!(
+        h.query_by_label_contains("beyond the Jaumann bound √J₂ > μ").is_some(),
+        "the status bar shows the count"
+    );
 }
 
 /// What the panels persist comes back in the settings the window saves.

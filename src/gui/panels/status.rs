@@ -1,5 +1,5 @@
-//! The status bar: model time, step, dt, nonlinear iterations and where the
-//! time of a step and of a UI frame goes.
+//! The status bar: model time, step, dt, nonlinear iterations, the particles
+//! beyond the Jaumann bound, and where the time of a step and of a UI frame goes.
 
 use std::time::Instant;
 
@@ -53,6 +53,10 @@ impl StatusBar {
                     " (not converged)"
                 }
             ));
+            if r.over_jaumann_bound > 0 {
+                // Persistent where the warning was dismissed: the stress is still beyond it.
+                parts.push(format!("{} beyond the Jaumann bound √J₂ > μ", r.over_jaumann_bound));
+            }
             if !self.hide_timings {
                 let t = &r.times;
                 let ms = |s: f64| format!("{:.0}", s * 1e3);
