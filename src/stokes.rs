@@ -738,7 +738,7 @@ impl StokesSolver {
         for (flat, &pos) in scatter.iter().enumerate() {
             if pos != SKIP {
                 gather[next[pos as usize] as usize] = u32::try_from(flat).map_err(|_| {
-                    StokesError::Factorisation("the mesh has more than 2³² element-matrix entries".into())
+                    StokesError::Factorisation("the assembly would keep more than 2³² element-matrix entries".into())
                 })?;
                 next[pos as usize] += 1;
             }

@@ -238,7 +238,7 @@ pub fn run_bench(
     let stage_columns: String = Stage::ALL.iter().map(|s| format!(" | {} ms", s.label())).collect();
     let mut md = format!(
         "Scene: {title} — {per_cell} particles per cell; median of the timed steps after the warm-up ones \
-         (40 after 3; 4 after 2 from 512² up).\n\
+         ({counts}).\n\
          Machine: {threads} threads, copy bandwidth {bandwidth:.2} GB/s, dense Cholesky {flops:.2} GFLOP/s.\n\
          A+F+S = assembly + factorisation + solve; its floor is the step's factorisations at the dense rate \
          plus its passes over the factor (forward or back substitutions) at the copy bandwidth. Peak: resident memory while the resolution ran. \
@@ -247,6 +247,11 @@ pub fn run_bench(
          | elements | particles | equations | nnz(L) | MFLOP | factorisations | factor passes | pressure iterations{stage_columns} | **total ms** | 1 it. ms | 2 it. ms | A+F+S ms | A+F+S floor ms | × A+F+S floor | floor ms | × floor | peak MiB | max rel. error |\n\
          |---|---|---|---|---|---|---|---|{dashes}---|---|---|---|---|---|---|---|---|---|\n",
         title = scene.title,
+        counts = if quick {
+            "5 after 2"
+        } else {
+            "40 after 3; 4 after 2 from 512² up"
+        },
         threads = rayon::current_num_threads(),
         bandwidth = rates.0 / 1e9,
         flops = rates.1 / 1e9,

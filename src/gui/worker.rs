@@ -677,15 +677,21 @@ impl State {
         let result = catch_unwind(AssertUnwindSafe(|| self.model.step()));
         match result {
             Ok(Ok(report)) => {
-                if let Some(w) = &report.nonlinear.warning {
-                    self.warning = Some(format!("step {} (t = {:.6e}): {w}", report.step, report.time));
-                }
-                // Once each time the stress crosses the Jaumann bound.
+                // The step's warnings, as the command line prints them: an
+                // unconverged step, and (once each time the stress crosses
+                // it) the Jaumann bound.
+                let mut warnings: Vec<String> = report.nonlinear.warning.iter().cloned().collect();
                 let before = self.report.as_ref().map_or(0, |r| r.over_jaumann_bound);
-                if before == 0
-                    && let Some(w) = report.jaumann_warning(self.model.swarm().len())
-                {
-                    self.warning = Some(format!("step {} (t = {:.6e}): {w}", report.step, report.time));
+                if before == 0 {
+                    warnings.extend(report.jaumann_warning(self.model.swarm().len()));
+                }
+                if !warnings.is_empty() {
+                    self.warning = Some(format!(
+                        "step {} (t = {:.6e}): {}",
+                        report.step,
+                        report.time,
+                        warnings.join("; ")
+                    ));
                 }
                 for (i, s) in self.probes.iter_mut().enumerate() {
                     s.times.push(report.time);

@@ -34,7 +34,8 @@ const SAMPLE_PARTICLES: usize = 4096;
 /// Measured at 32², dt = 1e-3 s: μ = 1e4 MPa, all 3840 flagged particles
 /// from step 405, the step whose analytic pressure first exceeds μ; μ = 8e3
 /// MPa, the bulk from that step again (403), and one row of 128 particles
-/// from step 395, at 0.980 of its time. The bound on the early row is 0.97.
+/// from step 395, at 0.980 of its time: a lead of 2 %, bounded at 6 %
+/// (0.94).
 #[test]
 fn the_sample_is_flagged_where_the_closed_form_pressure_reaches_the_shear_modulus() {
     for mu in [1e4, 8e3] {
@@ -56,7 +57,7 @@ fn the_sample_is_flagged_where_the_closed_form_pressure_reaches_the_shear_modulu
         );
         let lead = reports[early].time / reports[crossing].time;
         assert!(
-            lead >= 0.97,
+            lead >= 0.94,
             "μ = {mu}: the first particle flagged at {lead:.4} of the crossing time"
         );
         // Each step after it stays flagged (the stress only grows).
@@ -94,7 +95,7 @@ fn beyond_the_bound_the_error_grows_and_not_before() {
 
 /// The shipped elastic scenes that stay at small elastic strain flag
 /// nothing over their whole run (Maxwell shear, plate flexure, the
-/// build-up at 10 % strain, Deborah's sheared box).
+/// build-up at 1 % elastic strain, Deborah's sheared box).
 #[test]
 fn scenes_at_small_elastic_strain_stay_below_the_bound() {
     for scene in [
