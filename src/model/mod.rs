@@ -479,12 +479,9 @@ impl Model {
             &self.coefficients.uniform_stress,
         );
         let history = &self.swarm.history;
-        if !history.has_stress() {
-            self.stage_times.add_since(Stage::History, start);
-            return Ok(0);
-        }
         // One pass: the first particle whose stress is not finite, and the
         // count beyond the Jaumann bound (∞ for materials without memory).
+        // Without a stress history the columns are empty: (None, 0).
         let modulus: Vec<f64> = self
             .materials
             .iter()
