@@ -247,10 +247,13 @@ pub fn run_bench(
          | elements | particles | equations | nnz(L) | MFLOP | factorisations | factor passes | pressure iterations{stage_columns} | **total ms** | 1 it. ms | 2 it. ms | A+F+S ms | A+F+S floor ms | × A+F+S floor | floor ms | × floor | peak MiB | max rel. error |\n\
          |---|---|---|---|---|---|---|---|{dashes}---|---|---|---|---|---|---|---|---|---|\n",
         title = scene.title,
-        counts = if quick {
-            "5 after 2"
-        } else {
-            "40 after 3; 4 after 2 from 512² up"
+        counts = {
+            let ((w, s), (wl, sl)) = (step_counts(quick, 0), step_counts(quick, 512));
+            if (w, s) == (wl, sl) {
+                format!("{s} after {w}")
+            } else {
+                format!("{s} after {w}; {sl} after {wl} from 512² up")
+            }
         },
         threads = rayon::current_num_threads(),
         bandwidth = rates.0 / 1e9,
