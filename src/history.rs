@@ -215,7 +215,7 @@ fn update_viscoelastic(
     }
     if pressure {
         // Element mean divergences, for the particles' bulk law.
-        let div = crate::plasticity::element_divergence(mesh, velocity);
+        let div = crate::stokes::element::element_divergence(mesh, velocity);
         hist.pressure.par_iter_mut().enumerate().for_each(|(p, pp)| {
             let mat = material[p] as usize;
             let e = element[p] as usize;

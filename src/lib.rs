@@ -30,6 +30,7 @@ pub mod output;
 pub mod particle_pass;
 pub mod plasticity;
 pub mod probe;
+pub mod quantity;
 #[cfg(feature = "rerun")]
 pub mod record;
 pub mod rheology;

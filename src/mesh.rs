@@ -180,12 +180,6 @@ impl Mesh {
         let (i, j) = self.element_ij(e);
         (self.xs[i + 1] - self.xs[i], self.zs[j + 1] - self.zs[j])
     }
-    /// Centre of element `e`.
-    #[inline]
-    pub fn element_centre(&self, e: usize) -> (f64, f64) {
-        let (i, j) = self.element_ij(e);
-        (0.5 * (self.xs[i] + self.xs[i + 1]), 0.5 * (self.zs[j] + self.zs[j + 1]))
-    }
     /// Coordinates of node `n`.
     #[inline]
     pub fn node_position(&self, n: usize) -> (f64, f64) {

@@ -19,7 +19,8 @@ use rayon::prelude::*;
 
 use crate::mesh::{LOCAL_NODES, Mesh, shape};
 use crate::rheology::MaterialTable;
-use crate::stokes::{ElementCoefficients, UniformStress, add_viscosity_moments};
+use crate::stokes::element::add_viscosity_moments;
+use crate::stokes::{ElementCoefficients, UniformStress};
 use crate::swarm::Swarm;
 
 /// Fills `coeffs` from the particles.
@@ -67,9 +68,10 @@ use crate::swarm::Swarm;
 /// as it changes the particle's own law. (Measured on the §4 compression,
 /// μ = 1e5 MPa, dt_e = dt = 1e-3 s: a never-acting yield law on the
 /// background moves Vx at I by 3e-11 of itself, a background shear modulus
-/// with α = 1.4e-5 s or 1.4e-6 s by 9e-12 and 0, at 32² and 64²; the rule
-/// that switched on "the scene has a yield law" and on `a ≠ 0` turned the
-/// 1.36 % error at 32² into 595 % with either addition.)
+/// with α = 1.4e-5 s or 1.4e-6 s by 9e-12 and 0, at 32² and 64²; a rule
+/// switched on by "the scene has a yield law" or by `a ≠ 0` would turn the
+/// 1.36 % error at 32² into 595 %: `cargo test --release --test
+/// integration mixing`.)
 ///
 /// ## The arithmetic law
 ///

@@ -39,6 +39,7 @@ use rayon::prelude::*;
 use crate::material::YieldLaw;
 use crate::mesh::{ElementGradients, LOCAL_NODES, Location, Mesh};
 use crate::rheology::{MaterialTable, strain_rate};
+use crate::stokes::element::element_divergence;
 use crate::stokes::{ElementCoefficients, StokesSolution};
 use crate::swarm::Swarm;
 
@@ -48,22 +49,6 @@ use crate::swarm::Swarm;
 pub struct Plasticity {
     pub laws: Vec<Option<YieldLaw>>,
     pub viscosity_floor: f64,
-}
-
-/// Element mean divergences `ḋ_e` of `velocity` (the P0 pressure's).
-pub(crate) fn element_divergence(mesh: &Mesh, velocity: &[f64]) -> Vec<f64> {
-    (0..mesh.n_elements())
-        .into_par_iter()
-        .map(|e| {
-            let (hx, hz) = mesh.element_size(e);
-            let u = crate::stokes::element_values(mesh, velocity, e);
-            crate::stokes::divergence_operator(hx, hz)
-                .iter()
-                .zip(&u)
-                .map(|(b, v)| b * v)
-                .sum()
-        })
-        .collect()
 }
 
 /// A yield-capable particle's state at an iterate: its scale `λ` and the
@@ -270,7 +255,7 @@ mod tests {
     use super::*;
     use crate::material::Material;
     use crate::particle_pass::gather_coefficients;
-    use crate::stokes::element_stiffness;
+    use crate::stokes::element::element_stiffness;
 
     /// The element residual `R(u) = K(λ(u)) u` of one element whose
     /// particles all yield, and the element matrix plus the Newton tangent.

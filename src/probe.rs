@@ -6,113 +6,15 @@ use crate::mesh::{Location, Mesh};
 use crate::model::Model;
 use crate::rheology::{invariant, strain_rate};
 
-/// What a probe reads.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Quantity {
-    Vx,
-    Vz,
-    Speed,
-    /// Pressure (element value).
-    Pressure,
-    /// Deviatoric strain-rate invariant `sqrt(½ D̂_ij D̂_ij)`.
-    StrainRate,
-    /// Deviatoric stress `τ_xx` (the particles' stress; viscous: `2 η D̂_xx`).
-    TauXx,
-    /// Deviatoric stress `τ_xz`.
-    TauXz,
-    /// Stress invariant `sqrt(J2) = sqrt(½ τ_ij τ_ij)`.
-    SqrtJ2,
-    /// Root-mean-square velocity over the box (`Domain` site only).
-    Vrms,
-    /// Accumulated plastic strain (particles).
-    PlasticStrain,
-    /// Plastic fraction `1 − η_vep/η_ve` of the last step (particles).
-    PlasticFraction,
-    /// Position of the site (a tracer's, to follow material).
-    X,
-    Z,
-    /// Free-surface displacement `h` at a point of the surface.
-    Topography,
-    /// Largest `h` over a range of the surface (a forebulge's height).
-    TopographyMax,
-    /// Where that maximum lies (x; parabolic through the three nodes around it).
-    TopographyArgmax,
-    /// Temperature (nodal field; over the domain, its mean).
-    Temperature,
-    /// Nusselt number through the top / the bottom (consistent boundary flux,
-    /// [`crate::thermal`]; `Domain` site only).
-    NusseltTop,
-    NusseltBottom,
-    /// rms of `v_x` along the top of the box, and its largest `|v_x|`.
-    SurfaceVrms,
-    SurfaceVmax,
-    /// Surface rms velocity over the whole box's rms velocity (Tackley 2000):
-    /// ≈ 0 under a stagnant lid, ≈ 1 and above for mobile plates.
-    Mobility,
-}
+pub use crate::quantity::Quantity;
 
-impl Quantity {
-    pub const ALL: [(&'static str, Quantity); 22] = [
-        ("vx", Quantity::Vx),
-        ("vz", Quantity::Vz),
-        ("speed", Quantity::Speed),
-        ("p", Quantity::Pressure),
-        ("strain_rate", Quantity::StrainRate),
-        ("tau_xx", Quantity::TauXx),
-        ("tau_xz", Quantity::TauXz),
-        ("sqrt_j2", Quantity::SqrtJ2),
-        ("vrms", Quantity::Vrms),
-        ("plastic_strain", Quantity::PlasticStrain),
-        ("plastic_fraction", Quantity::PlasticFraction),
-        ("x", Quantity::X),
-        ("z", Quantity::Z),
-        ("topography", Quantity::Topography),
-        ("topography_max", Quantity::TopographyMax),
-        ("topography_argmax", Quantity::TopographyArgmax),
-        ("temperature", Quantity::Temperature),
-        ("nusselt_top", Quantity::NusseltTop),
-        ("nusselt_bottom", Quantity::NusseltBottom),
-        ("surface_vrms", Quantity::SurfaceVrms),
-        ("surface_vmax", Quantity::SurfaceVmax),
-        ("mobility", Quantity::Mobility),
-    ];
-    pub fn parse(s: &str) -> Option<Quantity> {
-        Self::ALL.iter().find(|(n, _)| *n == s).map(|&(_, q)| q)
-    }
-    /// Whole-box quantities, read without a site.
-    pub fn is_global(self) -> bool {
-        matches!(
-            self,
-            Quantity::Vrms
-                | Quantity::NusseltTop
-                | Quantity::NusseltBottom
-                | Quantity::SurfaceVrms
-                | Quantity::SurfaceVmax
-                | Quantity::Mobility
-        )
-    }
-    /// Quantities that need the scene's temperature.
-    pub fn needs_temperature(self) -> bool {
-        matches!(
-            self,
-            Quantity::Temperature | Quantity::NusseltTop | Quantity::NusseltBottom
-        )
-    }
-    pub fn name(self) -> &'static str {
-        Self::ALL
-            .iter()
-            .find(|(_, q)| *q == self)
-            .map(|(n, _)| *n)
-            .unwrap_or("?")
-    }
-    /// Quantities carried by particles (stress, and pressure when the
-    /// particles carry its history), averaged over particles.
-    fn is_particle_quantity(self, model: &Model) -> bool {
-        matches!(
-            self,
-            Quantity::TauXx | Quantity::TauXz | Quantity::SqrtJ2 | Quantity::PlasticStrain | Quantity::PlasticFraction
-        ) || (self == Quantity::Pressure && model.swarm().history.has_pressure())
-    }
+/// Quantities carried by particles (stress, and pressure when the
+/// particles carry its history), averaged over particles.
+fn is_particle_quantity(q: Quantity, model: &Model) -> bool {
+    matches!(
+        q,
+        Quantity::TauXx | Quantity::TauXz | Quantity::SqrtJ2 | Quantity::PlasticStrain | Quantity::PlasticFraction
+    ) || (q == Quantity::Pressure && model.swarm().history.has_pressure())
 }
 
 /// Where a probe reads.
@@ -160,7 +62,7 @@ impl Probe {
 }
 
 /// A profile: one quantity sampled along a line or along the free surface
-/// every step (issue 13), with the analytic curve where the scene has one.
+/// every step, with the analytic curve where the scene has one.
 #[derive(Clone, Debug)]
 pub struct Profile {
     pub name: String,
@@ -442,7 +344,7 @@ fn point_value(model: &Model, q: Quantity, x: f64, z: f64) -> f64 {
     let Some(loc) = model.mesh().locate(x, z) else {
         return f64::NAN;
     };
-    if q.is_particle_quantity(model) {
+    if is_particle_quantity(q, model) {
         // The weighted mean of the element's particles.
         let s = &model.swarm();
         let r = s.cell_start[loc.element]..s.cell_start[loc.element + 1];
@@ -502,7 +404,7 @@ fn particle_value(model: &Model, q: Quantity, p: usize, loc: Location) -> f64 {
         Quantity::Z => return model.swarm().z[p],
         _ => {}
     }
-    if !q.is_particle_quantity(model) {
+    if !is_particle_quantity(q, model) {
         return field_value(model, q, loc);
     }
     let h = &model.swarm().history;

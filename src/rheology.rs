@@ -120,6 +120,7 @@
 //! `b = 0`; an incompressible one `ξ_eff = ∞`.
 
 use crate::material::Material;
+pub use crate::material::{invariant, yield_scale};
 
 /// How the stress history is integrated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -307,7 +308,7 @@ pub struct MaterialTable {
     /// The interval `h` the coefficients were built for (0 when viscous).
     pub interval: f64,
     /// Where a material's viscosity follows temperature or depth
-    /// ([`crate::thermal::ViscosityLaw`]), each particle's `η_eff` and `a`
+    /// ([`crate::material::ViscosityLaw`]), each particle's `η_eff` and `a`
     /// (empty otherwise: the material's value holds for all its particles).
     pub particle_viscosity: Vec<f64>,
     pub particle_history_factor: Vec<f64>,
@@ -446,37 +447,12 @@ pub fn rotate_history(txx: f64, txz: f64, w: f64, h: f64) -> (f64, f64) {
 /// whose analytic pressure reaches `μ` at t = 0.404 s, two runs whose μ
 /// differ by 1e-9 agree to 1e-10 in Vx to t = 0.6 s at dt = 2.5e-4, 5e-4
 /// and 1e-3 s, and Vx stays within 1.1e-3, 2.5e-3 and 5.1e-3 of the closed
-/// form (with the previous solve's spin rotating the solve's history over
-/// `dt_e`, the pair parted by 1.21, 1.25 and 1.40 a step and Vx was 67 %
-/// off by t = 0.5 s at dt = 2.5e-4 s). In the build-up with every side
-/// prescribed at ε̇ = 1 (`√J₂ = μ` at t = ln 2), the error passes 1 % at
-/// t = 4.5, 4.0 and 3.7 at `dt = dt_e/2, /4, /8` (before: 2.98, 2.14, 1.66).
+/// form. In the build-up with every side prescribed at ε̇ = 1
+/// (`√J₂ = μ` at t = ln 2), the error passes 1 % at t = 4.5, 4.0 and 3.7
+/// at `dt = dt_e/2, /4, /8`.
 #[inline]
 pub fn beyond_jaumann_bound(txx: f64, txz: f64, mu: f64) -> bool {
     invariant(txx, txz) > mu
-}
-
-/// The yield scale `λ = η'/η_eff ∈ (0, 1]` of a particle (eqs. 33–36).
-///
-/// Derivation. With the history, the trial stress is
-/// `τ_trial = 2 η_eff D̂ + a τ = η_eff E`, `E = 2 D̂ + (a/η_eff) τ` (`τ` the
-/// stored history, already rotated, module docs) — the
-/// paper's `D̂_eff` of eq. 36 (for the first-order scheme `a/η_eff = 1/(μh)`).
-/// At yield the stress keeps the direction of `E` and the magnitude
-/// `|τ| = τ_y` with `|τ| = sqrt(½ τ_ij τ_ij)` (for the 2-D deviator
-/// `sqrt(τ_xx² + τ_xz²)`), so `η' = τ_y/|E|` with the *same* normalisation
-/// on `E`; eq. 36's `|D| = (2 D_ij D_ij)^{1/2}` is not it. Then
-/// `τ = η' E = λ τ_trial` lies on the yield surface exactly, and `λ` scales
-/// both the particle's viscosity and its history force. `floor` is the
-/// viscosity floor, `λ ≥ floor/η_eff`.
-#[inline]
-pub fn yield_scale(trial_xx: f64, trial_xz: f64, yield_stress: f64, eta_eff: f64, floor: f64) -> f64 {
-    let t = invariant(trial_xx, trial_xz);
-    if t <= yield_stress {
-        1.0
-    } else {
-        (yield_stress / t).max((floor / eta_eff).min(1.0))
-    }
 }
 
 /// Deviatoric strain-rate components and spin from a velocity gradient
@@ -489,13 +465,6 @@ pub fn strain_rate(g: [f64; 4]) -> (f64, f64, f64, f64) {
     let div = g[0] + g[3];
     let wxz = 0.5 * (g[1] - g[2]);
     (dxx_dev, dxz, div, wxz)
-}
-
-/// Second invariant `sqrt(½ A_ij A_ij)` of a 2-D deviatoric tensor with
-/// components `A_xx = −A_zz` and `A_xz`: `sqrt(A_xx² + A_xz²)`.
-#[inline]
-pub fn invariant(a_xx: f64, a_xz: f64) -> f64 {
-    (a_xx * a_xx + a_xz * a_xz).sqrt()
 }
 
 #[cfg(test)]

@@ -142,7 +142,9 @@ use rayon::prelude::*;
 
 use crate::boundary::Side;
 use crate::mesh::{LOCAL_NODES, Location, Mesh, shape};
-use crate::stokes::element_values;
+use crate::stokes::element::element_values;
+
+pub use crate::material::ViscosityLaw;
 
 /// A side's thermal condition.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -168,34 +170,6 @@ impl Buoyancy {
     pub fn reference(&self) -> f64 {
         match *self {
             Buoyancy::Expansivity { reference, .. } | Buoyancy::Rayleigh { reference, .. } => reference,
-        }
-    }
-}
-
-/// A material's viscosity law in temperature and depth: `η = η₀ f(T, d)`
-/// with `η₀` the material's viscosity and `d = z_top − z` the depth below
-/// the top of the box.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ViscosityLaw {
-    /// Frank-Kamenetskii, `f = exp(−γ_T T + γ_z d)` (Blankenbach 2a, Tosi et
-    /// al. 2015 with `γ_T = ln Δη_T`, `γ_z = ln Δη_z` for a unit box): `η₀` is
-    /// the viscosity at `T = 0` at the surface.
-    FrankKamenetskii { gamma_t: f64, gamma_z: f64 },
-    /// Arrhenius in nondimensional form, `f = exp(E/(T + T_s) − E/(1 + T_s))`
-    /// with `E` the activation energy over `R ΔT` and `T_s` the surface
-    /// temperature offset `T_surface/ΔT`: `η₀` is the viscosity at `T = 1`.
-    Arrhenius { activation: f64, offset: f64 },
-}
-
-impl ViscosityLaw {
-    /// The factor `f(T, d)` on the material's viscosity.
-    #[inline]
-    pub fn factor(&self, temperature: f64, depth: f64) -> f64 {
-        match *self {
-            ViscosityLaw::FrankKamenetskii { gamma_t, gamma_z } => (-gamma_t * temperature + gamma_z * depth).exp(),
-            ViscosityLaw::Arrhenius { activation, offset } => {
-                (activation / (temperature + offset) - activation / (1.0 + offset)).exp()
-            }
         }
     }
 }

@@ -6,8 +6,7 @@
 //! faer's supernodal factorisation is left-looking and sequential over the
 //! supernodes: its `Par` only splits the dense kernels of one supernode,
 //! which on a 2-D grid are small (the largest front of a 128² mesh is a few
-//! hundred rows), and measured here it was slower with two threads than
-//! with one. The nested-dissection tree, though, splits below its root
+//! hundred rows), too small for two threads to pay. The nested-dissection tree, though, splits below its root
 //! chain into two subtrees that share no column ([`TreeSplit`]): they are
 //! factorised on two threads, and only the root chain is sequential.
 //!

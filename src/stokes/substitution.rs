@@ -341,12 +341,11 @@ impl Substitution {
 }
 
 /// Factors with fewer entries are substituted on one thread (the two
-/// parts one after the other, the same sums in the same order). Measured
-/// on the 2-core machine, best of alternating rounds, two threads against
-/// one, over six runs: 32² (60 k entries) 0.064–0.12 against 0.072–0.080
-/// ms, 64² (0.57 M) 0.37–0.47 against 0.45–0.55 ms, 128² (2.8 M) 1.8–2.3
-/// against 2.9–3.4 ms, 256² (13 M) 14–19 against 27–30 ms: waking the
-/// second thread pays from a few hundred thousand entries.
+/// parts one after the other, the same sums in the same order): waking the
+/// second thread pays from a few hundred thousand entries (two threads
+/// took 0.6× one thread's time at 128², 2.8 M entries, and about the same
+/// at 32², 60 k). `vepic bench --timing` prints the solve's time per
+/// resolution.
 const PARALLEL_ENTRIES: usize = 250_000;
 
 /// How far ahead the passes prefetch the factor (bytes), and from what
@@ -355,18 +354,12 @@ const PARALLEL_ENTRIES: usize = 250_000;
 /// read it at 8–9 GB/s at 256² against the 24–25 GB/s that two copying
 /// threads move: the hardware prefetcher stops at each 4 KiB boundary and
 /// keeps too few lines in flight. Asking for the factor this far ahead
-/// (one `prefetcht0` per 64-byte line, each line once), measured with
-/// `substitution_timing`, two threads, best of five: 256² 12.3–14.3 →
-/// 9.3–10.1 ms (4 KiB ahead: 12.3; 16 KiB: 11.6–12.2; 32 KiB: 10.6–11.6;
-/// 128 KiB: 9.7–10.0; 256 KiB: 9.8–10.7; 1 MiB: 11.0–11.3). In the step
-/// (viscous compression, alternating runs) A+F+S at 256² 86–99 → 80–84 ms
-/// in five runs each. At 128² (22 MB) it depends on the neighbours: on a
-/// loaded machine 15.0–18.3 → 14.5–14.8 ms, on a quiet one 12.1–13.8 →
-/// 14.6–15.2 ms, where the factor stays in the cache between passes and
-/// the prefetches only cost their instructions; the subduction step at
-/// 128 × 64 (1.3 M entries, substituted just after its factorisation)
-/// went 6.2–6.5 → 6.4–7.1 ms. So only factors beyond 64 MB, which no
-/// cache here holds, are prefetched.
+/// (one `prefetcht0` per 64-byte line, each line once) cut a 256²
+/// substitution by a quarter, with the gain largest between 64 and
+/// 256 KiB ahead. A factor that stays in the cache between passes (128²,
+/// 22 MB) gains nothing and pays the instructions, so only factors beyond
+/// 64 MB, which no cache here holds, are prefetched. `vepic bench --timing
+/// --resolutions 128,256` prints the step's solve time at both sizes.
 const PREFETCH_AHEAD: usize = 64 << 10;
 const PREFETCH_ENTRIES: usize = 8 << 20;
 
