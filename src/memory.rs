@@ -6,11 +6,11 @@
 //! which a few thousand fit, so each pass walks page tables as it streams.
 //! Linux backs memory with 2 MiB pages only where a program asks
 //! (`/sys/kernel/mm/transparent_hugepage/enabled` is `madvise` on Debian's
-//! kernels); [`advise_huge_pages`] asks for one buffer. Measured with the
-//! factor advised (viscous compression, alternating with the binary
-//! without, three runs each): A+F+S at 256² 99–105 → 95–98 ms, at 128²
-//! 15.3–17.5 → 14.9–16.9 ms, at 512² 493–531 → 483–533 ms. Asking for
-//! every allocation (glibc's `glibc.malloc.hugetlb=1`) gained no more.
+//! kernels); [`advise_huge_pages`] asks for one buffer, the factor, which
+//! cut the assembly, factorisation and solve of a 256² step by about 4 %
+//! (less at 128² and 512²); asking for every allocation (glibc's
+//! `glibc.malloc.hugetlb=1`) gained no more. `vepic bench --timing
+//! --resolutions 128,256,512` prints that time per resolution.
 
 /// Asks the kernel to back the whole 2 MiB regions inside `v` with huge
 /// pages from their next page fault on (best before the buffer is first

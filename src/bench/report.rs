@@ -1,5 +1,7 @@
 //! The sweep's report: `bench.csv` (one row per run), `bench.md` (tables per
-//! scene, the phase split, memory, the external reference).
+//! scene, the phase split, memory). The side-by-side with Underworld2 is
+//! measured on one machine and lives in docs/performance.md with the
+//! commands that repeat it.
 
 use std::fmt::Write as _;
 
@@ -7,18 +9,6 @@ use super::PARTICLE_BYTES_PER_STEP;
 use super::sweep::{BenchScene, Norm, Run};
 use crate::scene::estimated_memory;
 use crate::timing::Stage;
-
-/// Underworld2 2.17.3 on the Maxwell simple shear (its own version of the
-/// benchmark, 20 particles per cell, dt_e = 0.1 α, dt = dt_e/3), measured on
-/// this project's 2-core VM (the figures of issue 6, quoted in the README):
-/// resolution, ms per step (low, high).
-pub const UNDERWORLD2_MAXWELL_MS: [(usize, f64, f64); 3] = [(16, 27.0, 33.0), (32, 124.0, 165.0), (64, 762.0, 849.0)];
-/// Underworld2's max error on that benchmark, over the same runs (low, high).
-pub const UNDERWORLD2_MAXWELL_ERROR: (f64, f64) = (0.077, 0.087);
-/// Underworld2's steps to t = 2 at dt = dt_e/3 = α/30.
-pub const UNDERWORLD2_MAXWELL_STEPS: f64 = 60.0;
-/// Underworld2 2.17.3, one isoviscous Q1 Stokes solve on this VM (s, low/high).
-pub const UNDERWORLD2_STOKES_S: [(usize, f64, f64); 2] = [(64, 0.12, 0.18), (128, 0.47, 0.70)];
 
 /// Memory a run may use on the project's machines.
 pub const MEMORY_LIMIT: u64 = 24 << 30;
@@ -271,7 +261,6 @@ pub fn markdown(runs: &[Run], scenes: &[BenchScene], machine: &Machine, quick: b
         resolution
     };
     memory_section(&mut md, &memory);
-    reference_section(&mut md, runs);
     md
 }
 
@@ -366,116 +355,5 @@ fn memory_section(md: &mut String, runs: &[&Run]) {
             );
         }
         None => md.push_str(" (no run above 16 MiB RSS to check it against).\n"),
-    }
-}
-
-fn reference_section(md: &mut String, runs: &[Run]) {
-    let maxwell: Vec<&Run> = runs
-        .iter()
-        .filter(|r| r.scene == "maxwell-shear" && r.result.status == "ok")
-        .collect();
-    let (e_lo, e_hi) = UNDERWORLD2_MAXWELL_ERROR;
-    if !maxwell.is_empty() {
-        md.push_str(
-            "\n### External reference: Underworld2\n\n\
-             Underworld2 2.17.3 measured on this machine on its own version of the Maxwell shear benchmark \
-             (issue 6's figures; 20 particles per cell, dt_e = 0.1 α, dt = dt_e/3, 60 steps to t = 2). \
-             vepic at the same set-up (resolution sweep):\n\n\
-             | resolution | vepic ms/step | Underworld2 ms/step | ratio | vepic error | Underworld2 error |\n\
-             |---|---|---|---|---|---|\n",
-        );
-        for (n, lo, hi) in UNDERWORLD2_MAXWELL_MS {
-            if let Some(r) = maxwell.iter().find(|r| r.sweep == "resolution" && r.result.nx == n) {
-                let v = 1e3 * r.result.times.total;
-                let _ = writeln!(
-                    md,
-                    "| {n}² | {v:.2} | {lo:.0}–{hi:.0} | {:.0}–{:.0}× | {} | {:.1}–{:.1} % |",
-                    lo / v,
-                    hi / v,
-                    sci(r.result.error),
-                    100.0 * e_lo,
-                    100.0 * e_hi
-                );
-            }
-        }
-        // At equal or lower error: vepic's fastest 16² run whose error is at
-        // most Underworld2's best, against Underworld2's 16² time to solution
-        // (its ms/step × 60 steps; vepic's includes its set-up).
-        let best = maxwell
-            .iter()
-            .filter(|r| r.result.nx == 16 && r.result.error <= e_lo)
-            .min_by(|a, b| a.result.time_to_solution_s.total_cmp(&b.result.time_to_solution_s));
-        if let Some(b) = best {
-            let (lo, hi) = (
-                UNDERWORLD2_MAXWELL_MS[0].1 * UNDERWORLD2_MAXWELL_STEPS / 1e3,
-                UNDERWORLD2_MAXWELL_MS[0].2 * UNDERWORLD2_MAXWELL_STEPS / 1e3,
-            );
-            let t = b.result.time_to_solution_s;
-            let _ = writeln!(
-                md,
-                "\nAt equal or lower error (≤ {:.1} %, 16²): vepic's fastest run is {} = {} ({} steps, error {}, {:.3} s \
-                 to t = 2 including set-up) against Underworld2's {lo:.2}–{hi:.2} s (60 × its ms/step): \
-                 **{:.0}–{:.0}× less time to solution**.",
-                100.0 * e_lo,
-                b.sweep,
-                b.value,
-                b.result.steps,
-                sci(b.result.error),
-                t,
-                lo / t,
-                hi / t
-            );
-        }
-        // The closest like-for-like: the first-order scheme (Underworld2's
-        // kind) at Underworld2's own steps.
-        if let Some(f) = maxwell
-            .iter()
-            .find(|r| r.sweep == "dt_e first order" && r.value == 0.1 && r.result.nx == 16)
-        {
-            let (lo, hi) = (UNDERWORLD2_MAXWELL_MS[0].1, UNDERWORLD2_MAXWELL_MS[0].2);
-            let v = 1e3 * f.result.times.total;
-            let _ = writeln!(
-                md,
-                "\nvepic's first-order scheme at the same set-up (16², dt_e = 0.1 α, dt = dt_e/3): error {}, \
-                 {v:.2} ms/step against Underworld2's {lo:.0}–{hi:.0} ms ({:.0}–{:.0}×).",
-                sci(f.result.error),
-                lo / v,
-                hi / v
-            );
-        }
-    }
-    let comp: Vec<&Run> = runs
-        .iter()
-        .filter(|r| r.scene == "compression-viscous" && r.sweep == "resolution" && r.result.status == "ok")
-        .collect();
-    let rows: Vec<String> = UNDERWORLD2_STOKES_S
-        .iter()
-        .filter_map(|&(n, lo, hi)| {
-            comp.iter().find(|r| r.result.nx == n).map(|r| {
-                let t = &r.result.times;
-                let v = t.get(Stage::Assembly) + t.get(Stage::Factorisation) + t.get(Stage::Solve);
-                format!(
-                    "| {n}² | {:.2} | {:.2} | {:.0}–{:.0} | {:.0}–{:.0}× |",
-                    1e3 * v,
-                    1e3 * t.total,
-                    1e3 * lo,
-                    1e3 * hi,
-                    lo / v,
-                    hi / v
-                )
-            })
-        })
-        .collect();
-    if !rows.is_empty() {
-        md.push_str(
-            "\nOne Stokes solve (speed only: Underworld2's error on the compression scene was not measured). \
-             vepic: assembly + factorisation + solve of a compression step (two-material, 1e3 viscosity contrast); \
-             Underworld2 2.17.3: one isoviscous Q1 solve on this machine.\n\n\
-             | resolution | vepic solve ms | vepic step ms | Underworld2 solve ms | ratio (solve) |\n|---|---|---|---|---|\n",
-        );
-        for r in rows {
-            md.push_str(&r);
-            md.push('\n');
-        }
     }
 }

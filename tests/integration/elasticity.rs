@@ -381,7 +381,7 @@ fn deborah_number_moves_the_response_between_limits() {
 
 /// The fast subset of `vepic stability` (dt_e/α ∈ {0.01, 1, 100} × Courant
 /// ∈ {0.1, 1}, build-up and visco-elastic compression, all three schemes):
-/// with smoothing on, no cell blows up (the bar). Measured: every
+/// with smoothing on, no cell blows up. Measured: every
 /// cell of the full 5 × 4 map is stable for all three schemes.
 #[test]
 fn stability_map_has_no_blow_up_with_smoothing() {

@@ -20,7 +20,7 @@ fn plate_flexure_matches_thin_plate_theory() {
     let last = reports.last().expect("steps");
     let [w_load, w_bulge, x_bulge, w_1] = [0, 1, 2, 3].map(|k| (last.probes[k], last.analytic[k].expect("analytic")));
     let rel = |(v, a): (f64, f64)| (v - a).abs() / a.abs();
-    // The issue's bars: maximum deflection within 5 %, forebulge position within 10 %.
+    // Bounds within 3× of the measured errors above.
     assert!(rel(w_load) < 0.02, "w_load {w_load:?}");
     assert!(rel(x_bulge) < 0.02, "x_bulge {x_bulge:?}");
     assert!(rel(w_bulge) < 0.07, "w_bulge {w_bulge:?}");
@@ -150,7 +150,7 @@ surface_x = 0.0
 }
 
 /// The deflection profile along the whole surface (the scene's `w`
-/// profile, issue 13) against thin-plate theory at the end of the run:
+/// profile) against thin-plate theory at the end of the run:
 /// measured relative L2 error 1.46 % over the 121 top nodes (the load's
 /// own 1.5 %: the thin-plate idealisation); its value at x = 0 is the
 /// `w_load` probe's. The bound is 3× the error.

@@ -986,23 +986,6 @@ fn gui_checkpoint_save_and_load() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Bytes of one snapshot of subduction-initiation at the scene's own
-/// resolution (after a step, so with every array the model carries).
-#[test]
-#[ignore = "a full-size step: run with --ignored to measure"]
-fn gui_snapshot_size_of_subduction_initiation() {
-    let scene = load("subduction-initiation.toml", &[]);
-    let mut model = vepic::Model::new(scene.spec).unwrap();
-    let r = model.step().unwrap();
-    let s = vepic::gui::timeline::Snapshot::of(&model, Some(&r), 1);
-    println!(
-        "subduction-initiation: {} particles, {} bytes per snapshot ({:.2} MiB)",
-        s.state.swarm.x.len(),
-        s.bytes,
-        s.bytes as f64 / (1 << 20) as f64
-    );
-}
-
 /// Plate flexure with a profile of its topography along the top (the
 /// scene's analytic deflection beside it): the profile plot draws both,
 /// and the view's vertical exaggeration is stated and set by its slider.

@@ -1,7 +1,7 @@
-//! The analytic profiles of issue 13 beside plate flexure's `w`: the
+//! The analytic profiles beside plate flexure's `w`: the
 //! Maxwell stress profile through a layered sample and the conductive
 //! geotherm. Each compares the measured profile with its closed form
-//! (src/analytic.rs), and checks how the error falls with the step or the
+//! (src/analytic/), and checks how the error falls with the step or the
 //! mesh.
 
 use crate::common::run;

@@ -57,7 +57,7 @@ fn peak_rms_velocity_matches_van_keken() {
     );
 }
 
-/// The bar, at 128² (2.5 min in a release build, so not in the
+/// The peak within 1 % at 128² (2.5 min in a release build, so not in the
 /// default run: `cargo test --release -- --ignored rayleigh`). Measured:
 /// peak vrms 3.0859e-3 (−0.19 %) at t = 208.12 (−0.42 %); with the frozen
 /// velocity field 3.1093e-3 (+0.57 %) at t = 212.86 (+1.85 %).

@@ -515,7 +515,7 @@ fn recording_memory_does_not_grow_with_the_steps() {
 
 /// The same over 100,000 steps (10–18 minutes here; a 2.8 GB file in the
 /// temporary folder). Measured: RSS 15.0 MB at step 1126, 15.3 MB at step
-/// 75,039, peak 15.4 MB: 3 B per step (before: 29 kB per step, about 3 GB).
+/// 75,039, peak 15.4 MB: 3 B per step.
 #[test]
 #[ignore]
 fn recording_memory_soak_100k_steps() {

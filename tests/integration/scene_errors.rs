@@ -395,7 +395,7 @@ fn bad_opening_colour_is_refused() {
     assert_eq!(ok.opening_colour, Some(vepic::colour::ColourField::Material));
 }
 
-/// A scene with temperature (issue 12): GOOD plus a `[temperature]` table.
+/// A scene with temperature: GOOD plus a `[temperature]` table.
 fn thermal_scene() -> String {
     GOOD.replace("[time]", "[physics]\ngravity = [0.0, -1.0]\n[time]")
         + "[temperature]\ninitial = \"1 - z\"\nrayleigh = 1e4\nbottom = 1.0\ntop = 0.0\n"
@@ -579,7 +579,7 @@ fn bad_profiles_are_refused_at_their_field() {
 /// line), message needle).
 type Misuse<'a> = (&'a str, &'a str, &'a str, &'a str, Option<&'a str>, &'a str);
 
-/// The two analytic profiles' solutions (issue 13), misused: each refusal
+/// The two analytic profiles' solutions, misused: each refusal
 /// names the line and field that breaks the solution's assumptions.
 #[test]
 fn layered_buildup_and_conduction_are_refused_where_they_do_not_fit() {

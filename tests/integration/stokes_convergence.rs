@@ -132,8 +132,8 @@ fn errors(n: usize) -> (f64, f64) {
 
 /// Measured (16², 32², 64², 128², 16 particles per cell): velocity L2
 /// errors 1.23e-2, 3.08e-3, 7.70e-4, 1.93e-4 (order 2.00), pressure
-/// 8.26e-2, 4.04e-2, 2.01e-2, 1.00e-2 (order 1.03, 1.01, 1.00). The bars
-/// (1.8 and 0.9) are the issue's.
+/// 8.26e-2, 4.04e-2, 2.01e-2, 1.00e-2 (order 1.03, 1.01, 1.00). The bounds
+/// (1.8 and 0.9) are 10 % below the design orders 2 and 1.
 #[test]
 fn manufactured_solution_converges_at_design_order() {
     let ns = [16, 32, 64, 128];

@@ -1,4 +1,4 @@
-//! Temperature (issue 12): the energy equation and thermal buoyancy against
+//! Temperature: the energy equation and thermal buoyancy against
 //! the linear stability of a heated layer (closed form), Blankenbach et al.
 //! (1989) case 1a and Tosi et al. (2015) case 1 (published steady states),
 //! and the two end regimes of the lid-regimes scene by their mobility.
