@@ -49,6 +49,18 @@
 //! is solved by conjugate gradients preconditioned with the old factor
 //! while that costs less than a factorisation, and refactorised
 //! numerically into the same buffers otherwise ([`FactorReuse`]).
+//!
+//! # Layout
+//!
+//! A solve runs its stages in this order, one file each: `ordering` (once
+//! per topology: the equation numbering, the pattern, the assembly's
+//! gather, the nested-dissection ordering, the symbolic factorisation),
+//! `assembly` (element matrices and right-hand side, gathered),
+//! `reuse` (the factor, or CG on an old one), and the pressure iteration
+//! here ([`StokesSolver::solve_assembled`]); `factorisation` and
+//! `substitution` are the two-thread numeric kernels, `element` the
+//! element kinematics the other modules read velocities with, `solution`
+//! the solution and the pressure history of the last solves.
 
 use std::time::Instant;
 
