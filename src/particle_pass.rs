@@ -80,7 +80,7 @@ use crate::swarm::Swarm;
 /// and the element's law wherever the particles share one memory (`M = 0`),
 /// the viscous-only elements among them. Neither bound is the law of a
 /// mixed element in general: a laminate is harmonic for shear along its
-/// layers (the layered Couette flow of `tests/integration/viscosity_jump.rs`,
+/// layers (the layered Couette flow of `tests/integration/solver/viscosity_jump.rs`,
 /// where the harmonic mean would be exact and the arithmetic one leaves a
 /// first-order error) and arithmetic for extension along them (the bending
 /// plate of the flexure benchmark, the §4 sample shortened along its free

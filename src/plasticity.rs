@@ -17,7 +17,7 @@
 //! self-convergence (order 0.01 where the trial stress gives 1.18) and its
 //! 128 × 64 run (a non-finite velocity at step 89). What the difference
 //! does to an answer is measured on a stress-driven sample
-//! (`drucker_prager_free_side_…`, tests/integration/plasticity.rs).
+//! (`drucker_prager_free_side_…`, tests/integration/benchmarks/b6_b11_yield.rs).
 //!
 //! The pressure: the solve's `τ_y` takes the pressure over its interval,
 //! `p_new = −ξ_eff ḋ_e + b p` at the iterate (eq. 7; the element pressure

@@ -442,7 +442,7 @@ pub fn rotate_history(txx: f64, txz: f64, w: f64, h: f64) -> (f64, f64) {
 /// scheme's (module docs, "Rotation"): with the rotation over each step by
 /// its own spin, at most at the rate `(√J₂/μ − 1)/dt_e`.
 ///
-/// Measured (tests/integration/jaumann.rs). In the §4 visco-elastic
+/// Measured (tests/integration/solver/jaumann.rs). In the §4 visco-elastic
 /// compression at 32², whose sample's uniaxial stress gives `√J₂ = p` and
 /// whose analytic pressure reaches `μ` at t = 0.404 s, two runs whose μ
 /// differ by 1e-9 agree to 1e-10 in Vx to t = 0.6 s at dt = 2.5e-4, 5e-4

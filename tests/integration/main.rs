@@ -1,33 +1,48 @@
 //! vepic's integration tests, one crate (like nalgebra's) so they link once.
 //!
 //! Every bound is a measured error with a margin; each test's comment says
-//! what was measured.
+//! what was measured. Grouped by what they check: the benchmarks, each
+//! named by its section of docs/benchmarks.md; the solver and the time
+//! step; input and output (the binary, scenes, checkpoints, ParaView files,
+//! recordings, the bench report); the window.
 
-mod bench;
-mod checkpoint;
-mod cli;
 mod common;
-mod compression;
-mod crameri;
-mod elasticity;
-mod equivalence;
-mod factor_reuse;
-mod flexure;
+
+mod benchmarks {
+    mod b10_crameri;
+    mod b1_compression;
+    mod b2_maxwell;
+    mod b3_flexure;
+    mod b4_b8_convection;
+    mod b5_rayleigh_taylor;
+    mod b6_b11_yield;
+    mod b7_nonlinear;
+    mod b8_lid_regimes;
+    mod b9_profiles;
+}
+
+mod solver {
+    mod equivalence;
+    mod factor_reuse;
+    mod jaumann;
+    mod mixing;
+    mod pressure_guess;
+    mod stokes_convergence;
+    mod time_step;
+    mod viscosity_jump;
+}
+
+mod io {
+    mod bench;
+    mod checkpoint;
+    mod cli;
+    #[cfg(feature = "rerun")]
+    mod record;
+    mod scene_errors;
+    mod vtk;
+}
+
 #[cfg(feature = "gui")]
-mod gui;
-mod jaumann;
-mod lid_map;
-mod mixing;
-mod nonlinear;
-mod plasticity;
-mod pressure_guess;
-mod profiles;
-mod rayleigh_taylor;
-#[cfg(feature = "rerun")]
-mod record;
-mod scene_errors;
-mod stokes_convergence;
-mod thermal;
-mod time_step;
-mod viscosity_jump;
-mod vtk;
+mod window {
+    mod gui;
+}

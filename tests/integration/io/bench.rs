@@ -16,7 +16,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 fn tiny_scene() -> BenchScene {
     BenchScene {
         name: "stress-buildup",
-        text: include_str!("../../scenes/stress-buildup.toml"),
+        text: include_str!("../../../scenes/stress-buildup.toml"),
         probe: "tau_xx",
         norm: Norm::Peak,
         base: |_| vec!["mesh.nx=4".into(), "mesh.nz=4".into(), "time.end=1.0".into()],

@@ -583,8 +583,8 @@ type Misuse<'a> = (&'a str, &'a str, &'a str, &'a str, Option<&'a str>, &'a str)
 /// names the line and field that breaks the solution's assumptions.
 #[test]
 fn layered_buildup_and_conduction_are_refused_where_they_do_not_fit() {
-    let cooling = include_str!("../../scenes/half-space-cooling.toml");
-    let layered = include_str!("../../scenes/layered-buildup.toml");
+    let cooling = include_str!("../../../scenes/half-space-cooling.toml");
+    let layered = include_str!("../../../scenes/layered-buildup.toml");
     // With gravity, so that a Rayleigh number is otherwise valid.
     let heavy = cooling.replace("[temperature]", "[physics]\ngravity = [0.0, -1.0]\n\n[temperature]");
     let cases: [Misuse; 11] = [
