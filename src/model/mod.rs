@@ -40,6 +40,7 @@ mod advect;
 mod boundary_terms;
 mod checkpoint;
 mod energy;
+mod push;
 mod solve;
 mod time_step;
 

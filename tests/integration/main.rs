@@ -21,6 +21,7 @@ mod mixing;
 mod nonlinear;
 mod plasticity;
 mod pressure_guess;
+mod push;
 mod profiles;
 mod rayleigh_taylor;
 #[cfg(feature = "rerun")]
