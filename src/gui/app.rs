@@ -8,7 +8,7 @@ use anyhow::Context as _;
 use eframe::egui::{self, Rect};
 
 use super::panels::{
-    ColourPanel, Commands, MaterialPanel, MessageBar, RecordPanel, RunPanel, ScenePanel, StatusBar, ThermalPanel,
+    ColourPanel, Commands, LessonPanel, MaterialPanel, PushPanel, MessageBar, RecordPanel, RunPanel, ScenePanel, StatusBar, ThermalPanel,
     TimePanel, TimelinePanel, ViewPanel,
 };
 use super::plots::ProbePlot;
@@ -37,6 +37,8 @@ pub struct VepicApp {
     pub run: RunPanel,
     pub colour: ColourPanel,
     pub material: MaterialPanel,
+    pub push: PushPanel,
+    pub lesson: LessonPanel,
     pub thermal: ThermalPanel,
     pub time: TimePanel,
     pub timeline: TimelinePanel,
@@ -95,6 +97,8 @@ impl VepicApp {
             run,
             colour: ColourPanel::new(&settings),
             material: MaterialPanel::default(),
+            push: PushPanel::default(),
+            lesson: LessonPanel::default(),
             thermal: ThermalPanel::default(),
             time: TimePanel::default(),
             timeline: TimelinePanel::default(),
@@ -175,6 +179,7 @@ impl VepicApp {
     fn sync_from_model(&mut self) {
         let f = self.frame.clone();
         self.material.sync(&f);
+        self.push.sync(&f);
         self.thermal.sync(&f);
         self.time.sync(&f);
         self.colour.sync(&f);
@@ -198,6 +203,7 @@ impl VepicApp {
             // Back to a snapshot: its parameters, the same view.
             let f = self.frame.clone();
             self.material.resync(&f);
+            self.push.resync(&f);
             self.thermal.sync(&f);
             self.time.sync(&f);
         }
@@ -211,6 +217,16 @@ impl VepicApp {
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| commands.extend(self.controls(ui, &frame)));
             });
+        if LessonPanel::has_content(&frame) {
+            // Its own id open and closed: a closed panel is a strip, not
+            // the open one's remembered width.
+            let panel = if self.lesson.open {
+                egui::Panel::right("lesson").resizable(true).default_size(300.0)
+            } else {
+                egui::Panel::right("lesson closed").resizable(false).exact_size(70.0)
+            };
+            panel.show(ui, |ui| commands.extend(self.lesson.ui(ui, &frame)));
+        }
         egui::Panel::bottom("status").show(ui, |ui| self.status.ui(ui, &frame));
         if self.view.show_plot() {
             egui::Panel::bottom("probes")
@@ -241,6 +257,8 @@ impl VepicApp {
         out.extend(self.colour.ui(ui, frame));
         ui.separator();
         out.extend(self.material.ui(ui, frame));
+        ui.separator();
+        out.extend(self.push.ui(ui, frame));
         ui.separator();
         if frame.temperature.is_some() {
             out.extend(self.thermal.ui(ui, frame));

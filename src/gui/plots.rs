@@ -32,6 +32,15 @@ impl Default for ProbePlot {
     }
 }
 
+/// The earlier runs' colours, oldest first (muted, under the running run's).
+const EARLIER_COLOURS: [egui::Color32; 5] = [
+    egui::Color32::from_rgb(120, 160, 220),
+    egui::Color32::from_rgb(220, 150, 90),
+    egui::Color32::from_rgb(130, 190, 120),
+    egui::Color32::from_rgb(200, 120, 180),
+    egui::Color32::from_rgb(170, 170, 170),
+];
+
 /// One probe's curves in the plot: the probe, its legend names (value and
 /// range with own scales) and the range that maps its curve back.
 #[derive(Clone)]
@@ -225,19 +234,34 @@ fn show(ui: &mut egui::Ui, frame: &PublishedFrame, own_scales: bool) -> Vec<Stri
             });
         }
         plot.show(ui, |plot| {
-            // The earlier runs first (under the running one), faded, on the
-            // running probes' scales.
-            for run in &frame.earlier_runs {
+            // The earlier runs first (under the running one), faded, each
+            // in its own colour, on the running probes' scales, with their
+            // own analytic curves dashed (an experiment's runs each have
+            // theirs).
+            for (k, run) in frame.earlier_runs.iter().enumerate() {
+                let colour = EARLIER_COLOURS[k % EARLIER_COLOURS.len()].gamma_multiply(0.7);
                 for (p, s) in run.probes.iter().zip(&series) {
                     let y = |v: f64| s.range.map_or(v, |r| to_own_scale(v, r));
                     let pts: Vec<[f64; 2]> = p.times.iter().zip(&p.values).map(|(&t, &v)| [t, y(v)]).collect();
                     let name = format!("{} ({})", p.name, run.label);
                     drawn.push(name.clone());
-                    plot.line(
-                        Line::new(name, PlotPoints::from(pts))
-                            .color(egui::Color32::from_gray(150).gamma_multiply(0.6))
-                            .width(1.0),
-                    );
+                    plot.line(Line::new(name, PlotPoints::from(pts)).color(colour).width(1.0));
+                    let an: Vec<[f64; 2]> = p
+                        .times
+                        .iter()
+                        .zip(&p.analytic)
+                        .filter_map(|(&t, a)| a.map(|a| [t, y(a)]))
+                        .collect();
+                    if !an.is_empty() {
+                        let name = format!("{} analytic ({})", p.name, run.label);
+                        drawn.push(name.clone());
+                        plot.line(
+                            Line::new(name, PlotPoints::from(an))
+                                .color(colour)
+                                .width(1.0)
+                                .style(LineStyle::dashed_loose()),
+                        );
+                    }
                 }
             }
             for (p, s) in frame.probes.iter().zip(&series) {

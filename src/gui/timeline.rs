@@ -12,6 +12,7 @@
 use std::sync::Arc;
 
 use super::worker::ProbeSeries;
+use crate::boundary::{Boundary, SideCondition};
 use crate::checkpoint::ModelState;
 use crate::material::Material;
 use crate::{Model, StepReport};
@@ -31,6 +32,8 @@ pub struct Parameters {
     pub dt_e: Option<f64>,
     pub dt_max: Option<f64>,
     pub rayleigh: Option<f64>,
+    /// The sides with their prescribed velocities (the push, [`Model::set_push_speed`]).
+    pub boundary: Boundary,
 }
 
 impl Parameters {
@@ -40,6 +43,7 @@ impl Parameters {
             dt_e: model.elastic().map(|e| e.dt_e),
             dt_max: model.time_control().dt_max,
             rayleigh: model.thermal().and_then(crate::thermal::Thermal::rayleigh),
+            boundary: *model.boundary(),
         }
     }
 
@@ -73,6 +77,9 @@ impl Parameters {
             && now.rayleigh != Some(ra)
         {
             model.set_rayleigh(ra)?;
+        }
+        if self.boundary != now.boundary {
+            model.set_prescribed_velocities(self.boundary)?;
         }
         Ok(())
     }
@@ -114,8 +121,29 @@ impl Parameters {
         {
             out.push(format!("Ra = {}", n(v)));
         }
+        if self.boundary != other.boundary {
+            out.push(format!("push ×{}", n(push_ratio(&self.boundary, &other.boundary))));
+        }
         out.join(", ")
     }
+}
+
+/// How many times `b`'s largest prescribed velocity component is
+/// `reference`'s (1 where either prescribes none).
+fn push_ratio(b: &Boundary, reference: &Boundary) -> f64 {
+    let largest = |b: &Boundary| {
+        [b.left, b.right, b.bottom, b.top]
+            .into_iter()
+            .map(|c| match c {
+                SideCondition::Velocity { vx, vz, .. } => vx.abs().max(vz.abs()),
+                SideCondition::MovingWall { normal_velocity, .. } => normal_velocity.abs(),
+                SideCondition::Flow { gradient, .. } => gradient.iter().flatten().fold(0.0_f64, |m, v| m.max(v.abs())),
+                _ => 0.0,
+            })
+            .fold(0.0, f64::max)
+    };
+    let (a, r) = (largest(b), largest(reference));
+    if a > 0.0 && r > 0.0 { a / r } else { 1.0 }
 }
 
 /// The model as it was after one step.
@@ -293,6 +321,9 @@ pub struct EarlierRun {
     pub number: usize,
     pub probes: Arc<Vec<ProbeSeries>>,
     pub parameters: Parameters,
+    /// What the run was, where it was one of an experiment's (`"De = 0.1"`);
+    /// None: it is named by what differs from the running model.
+    pub label: Option<String>,
 }
 
 /// An earlier run as the plot draws it.
@@ -307,7 +338,9 @@ impl EarlierRun {
     pub fn curves(&self, now: &Parameters) -> RunCurves {
         let d = self.parameters.differences(now);
         RunCurves {
-            label: if d.is_empty() {
+            label: if let Some(l) = &self.label {
+                l.clone()
+            } else if d.is_empty() {
                 format!("run {}", self.number)
             } else {
                 d

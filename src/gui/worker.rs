@@ -15,6 +15,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 
+mod experiment;
+
+pub use experiment::{DEBORAH_NUMBERS, ExperimentRun, deborah_runs};
+
 use super::RecorderFactory;
 use super::particles::{Instance, lattice_spacing};
 use super::timeline::{EarlierRun, MAX_EARLIER_RUNS, Parameters, RunCurves, Snapshot, Timeline};
@@ -58,6 +62,13 @@ pub enum Command {
     /// Cap on the time step (`None`: Courant and elastic limits only).
     SetDtMax(Option<f64>),
     SetDtE(f64),
+    /// The boundary's push: the largest speed a side prescribes, every
+    /// prescribed velocity scaled with it ([`Model::set_push_speed`]),
+    /// acting from the next step.
+    SetPush(f64),
+    /// Run each of these from step 0 as a branch, one after the other, and
+    /// keep each as an earlier run under its label (`experiment`).
+    RunExperiment(Vec<ExperimentRun>),
     SetColouring(Colouring),
     /// Steps per published frame, and a cap on steps per second (0: none).
     SetPacing {
@@ -153,6 +164,10 @@ pub struct PublishedFrame {
     pub materials: Vec<Material>,
     pub elastic: Option<ElasticSettings>,
     pub dt_max: Option<f64>,
+    /// The boundary's push ([`Model::push_speed`]; None: no side prescribes a velocity).
+    pub push: Option<f64>,
+    /// The experiment run under way (`"De = 0.1"`), where one is.
+    pub experiment: Option<String>,
     pub probes: Vec<ProbeSeries>,
     /// The last failure (scene load, step, recorder), shown until cleared.
     pub message: Option<String>,
@@ -246,6 +261,7 @@ impl Worker {
             recorder_factory: recorder,
             recorder: None,
             recorded_steps: 0,
+            experiment: experiment::Experiment::default(),
         };
         state.reset_probes();
         state.snapshot();
@@ -355,6 +371,7 @@ struct State {
     recorder_factory: Option<RecorderFactory>,
     recorder: Option<(PathBuf, Box<dyn StepSink>)>,
     recorded_steps: u64,
+    experiment: experiment::Experiment,
 }
 
 impl State {
@@ -394,6 +411,7 @@ impl State {
                     self.step_once();
                 }
                 dirty = true;
+                self.advance_experiment();
                 if self.max_rate > 0.0 {
                     let budget = Duration::from_secs_f64(self.steps_per_frame.max(1) as f64 / self.max_rate);
                     if let Some(rest) = budget.checked_sub(t0.elapsed()) {
@@ -465,6 +483,12 @@ impl State {
                     self.message = Some(format!("the change was not applied: {e}"));
                 }
             }
+            Command::SetPush(speed) => {
+                if let Err(e) = self.model.set_push_speed(speed) {
+                    self.message = Some(format!("the change was not applied: {e}"));
+                }
+            }
+            Command::RunExperiment(runs) => self.start_experiment(runs),
             Command::SetColouring(c) => {
                 if c.field.available(&self.model) {
                     self.colouring = c;
@@ -486,7 +510,10 @@ impl State {
                 self.timeline.budget = budget;
                 self.timeline.trim();
             }
-            Command::Rewind { step } => self.rewind(step),
+            Command::Rewind { step } => {
+                self.experiment = experiment::Experiment::default();
+                self.rewind(step);
+            }
             Command::ClearRuns => {
                 self.earlier.clear();
                 self.runs_begun = 0;
@@ -507,6 +534,7 @@ impl State {
             number: self.runs_begun,
             probes: Arc::new(self.probes.clone()),
             parameters: Parameters::of(&self.model),
+            label: None,
         });
         if self.earlier.len() > MAX_EARLIER_RUNS {
             self.earlier.remove(0);
@@ -639,6 +667,7 @@ impl State {
     /// A new model of `scene` (built or restored from a checkpoint).
     fn install(&mut self, scene: Arc<Scene>, model: Model) {
         self.stop_recording();
+        self.experiment = experiment::Experiment::default();
         self.model = model;
         self.scene = scene;
         self.model_id += 1;
@@ -697,6 +726,7 @@ impl State {
                     s.values.push(report.probes.get(i).copied().unwrap_or(f64::NAN));
                     s.analytic.push(report.analytic.get(i).copied().flatten());
                 }
+                self.experiment.overlay(&mut self.probes);
                 if let Some((path, rec)) = self.recorder.as_mut() {
                     match rec.write(&self.model, &report) {
                         Ok(()) => self.recorded_steps += 1,
@@ -823,6 +853,8 @@ impl State {
             materials: self.model.materials().to_vec(),
             elastic: self.model.elastic(),
             dt_max: self.model.time_control().dt_max,
+            push: self.model.push_speed(),
+            experiment: self.experiment.running(),
             probes: self.probes.clone(),
             message: self.message.clone(),
             warning: self.warning.clone(),

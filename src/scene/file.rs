@@ -61,6 +61,8 @@ pub struct SceneFile {
     /// Quantities sampled along a line or the surface each step.
     #[serde(default)]
     pub profiles: Vec<ProfileFile>,
+    /// What the scene teaches, with its "try this" steps (the window's Lesson panel).
+    pub lesson: Option<super::lesson::LessonFile>,
 }
 
 /// A profile: one quantity along a line (`line`) or along the top

@@ -12,6 +12,7 @@
 
 mod checked;
 mod file;
+mod lesson;
 mod locate;
 mod overrides;
 mod validate;
@@ -21,6 +22,8 @@ use std::path::{Path, PathBuf};
 use crate::colour::ColourField;
 use crate::error::{Error, Result, SceneLocation};
 use crate::model::ModelSpec;
+
+pub use lesson::{Lesson, LessonStep};
 
 pub use file::{
     AnalyticFile, BoundaryFile, ElasticityFile, GeometryFile, MaterialFile, MeshFile, ParticlesFile, PhysicsFile,
@@ -42,6 +45,8 @@ pub struct Scene {
     pub warnings: Vec<String>,
     /// The scene text after overrides (what was run).
     pub text: String,
+    /// What the scene teaches, with its "try this" steps (`[lesson]`).
+    pub lesson: Option<Lesson>,
 }
 
 /// Memory the machine can give a run, in bytes (MemAvailable, else 8 GiB).
@@ -96,6 +101,10 @@ impl Scene {
         let spec = v.build(&file)?;
         let opening_colour = v.view(&file.view, &spec.materials)?;
         let warnings = v.warnings;
+        let lesson = file
+            .lesson
+            .map(|l| l.validate(&spec.probes, path, &text, &overridden))
+            .transpose()?;
         Ok(Scene {
             path: path.to_path_buf(),
             title: file.title,
@@ -106,6 +115,7 @@ impl Scene {
             opening_colour,
             warnings,
             text,
+            lesson,
         })
     }
 }

@@ -15,7 +15,10 @@ mod factor_reuse;
 mod flexure;
 #[cfg(feature = "gui")]
 mod gui;
+#[cfg(feature = "gui")]
+mod gui_lessons;
 mod jaumann;
+mod lesson;
 mod lid_map;
 mod mixing;
 mod nonlinear;

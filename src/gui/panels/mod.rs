@@ -10,8 +10,10 @@
 //! `store`.
 
 mod colour;
+mod lesson;
 mod material;
 mod messages;
+mod push;
 mod record;
 mod run;
 mod scene;
@@ -24,8 +26,10 @@ mod view;
 use eframe::egui::{self, Slider};
 
 pub use colour::ColourPanel;
+pub use lesson::LessonPanel;
 pub use material::MaterialPanel;
 pub use messages::MessageBar;
+pub use push::PushPanel;
 pub use record::RecordPanel;
 pub use run::RunPanel;
 pub use scene::{ScenePanel, scene_files};
