@@ -8,8 +8,8 @@ use anyhow::Context as _;
 use eframe::egui::{self, Rect};
 
 use super::panels::{
-    ColourPanel, Commands, LessonPanel, MaterialPanel, PushPanel, MessageBar, RecordPanel, RunPanel, ScenePanel, StatusBar, ThermalPanel,
-    TimePanel, TimelinePanel, ViewPanel,
+    ColourPanel, Commands, LessonPanel, MaterialPanel, MessageBar, PushPanel, RecordPanel, RunPanel, ScenePanel,
+    StatusBar, ThermalPanel, TimePanel, TimelinePanel, ViewPanel,
 };
 use super::plots::ProbePlot;
 use super::settings::Settings;
@@ -258,8 +258,10 @@ impl VepicApp {
         ui.separator();
         out.extend(self.material.ui(ui, frame));
         ui.separator();
-        out.extend(self.push.ui(ui, frame));
-        ui.separator();
+        if self.push.has_push() {
+            out.extend(self.push.ui(ui, frame));
+            ui.separator();
+        }
         if frame.temperature.is_some() {
             out.extend(self.thermal.ui(ui, frame));
             ui.separator();

@@ -81,15 +81,22 @@ fn live_change_refused(s: Side, old: SideCondition, new: SideCondition) -> Optio
             },
         ) => until == nu && nonzero(vx) == nonzero(nx) && nonzero(vz) == nonzero(nz),
         (
-            SideCondition::MovingWall { normal_velocity: v, until },
+            SideCondition::MovingWall {
+                normal_velocity: v,
+                until,
+            },
             SideCondition::MovingWall {
                 normal_velocity: nv,
                 until: nu,
             },
         ) => until == nu && nonzero(v) == nonzero(nv),
-        (SideCondition::Flow { gradient: g, centre }, SideCondition::Flow { gradient: ng, centre: nc }) => {
-            centre == nc && (0..4).all(|k| nonzero(g[k / 2][k % 2]) == nonzero(ng[k / 2][k % 2]))
-        }
+        (
+            SideCondition::Flow { gradient: g, centre },
+            SideCondition::Flow {
+                gradient: ng,
+                centre: nc,
+            },
+        ) => centre == nc && (0..4).all(|k| nonzero(g[k / 2][k % 2]) == nonzero(ng[k / 2][k % 2])),
         (a, b) => a == b,
     };
     let finite = match new {

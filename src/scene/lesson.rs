@@ -60,9 +60,21 @@ impl TryFrom<String> for LessonText {
         if s.trim().is_empty() {
             Err("a lesson's text must say something (it is empty)".into())
         } else {
-            Ok(LessonText(s.trim().to_string()))
+            Ok(LessonText(reflow(&s)))
         }
     }
+}
+
+/// `s` as paragraphs: the line breaks of a text wrapped in the file joined
+/// by spaces, a blank line kept as the break between two paragraphs (the
+/// window wraps the text to its panel's width).
+pub fn reflow(s: &str) -> String {
+    s.trim()
+        .split("\n\n")
+        .map(|p| p.split_whitespace().collect::<Vec<_>>().join(" "))
+        .filter(|p| !p.is_empty())
+        .collect::<Vec<_>>()
+        .join("\n\n")
 }
 
 /// A lesson's steps: [`STEPS`] of them.
@@ -133,7 +145,13 @@ impl LessonFile {
                                     known.join(", ")
                                 )
                             };
-                            return Err(scene_error(path, overridden, locate(text, &field), Some(field), message));
+                            return Err(scene_error(
+                                path,
+                                overridden,
+                                locate(text, &field),
+                                Some(field),
+                                message,
+                            ));
                         }
                     },
                 };

@@ -23,7 +23,7 @@ use crate::colour::ColourField;
 use crate::error::{Error, Result, SceneLocation};
 use crate::model::ModelSpec;
 
-pub use lesson::{Lesson, LessonStep};
+pub use lesson::{Lesson, LessonStep, reflow};
 
 pub use file::{
     AnalyticFile, BoundaryFile, ElasticityFile, GeometryFile, MaterialFile, MeshFile, ParticlesFile, PhysicsFile,

@@ -111,7 +111,10 @@ fn every_teaching_scene_has_a_lesson() {
         let l = s.lesson.unwrap_or_else(|| panic!("{name} has no lesson"));
         assert!((3..=5).contains(&l.steps.len()), "{name}: {} steps", l.steps.len());
         for st in &l.steps {
-            assert!(!(st.action.is_empty() || st.look.is_empty() || st.read.is_empty()), "{name}");
+            assert!(
+                !(st.action.is_empty() || st.look.is_empty() || st.read.is_empty()),
+                "{name}"
+            );
         }
     }
 }

@@ -24,8 +24,8 @@ mod mixing;
 mod nonlinear;
 mod plasticity;
 mod pressure_guess;
-mod push;
 mod profiles;
+mod push;
 mod rayleigh_taylor;
 #[cfg(feature = "rerun")]
 mod record;

@@ -24,8 +24,8 @@ fn top(m: &Model) -> f64 {
 /// Doubling the push doubles the top wall's speed from the next step: the
 /// wall's height changes by `dt · 2V` over that step (V = −1, the scene's),
 /// read from the mesh the step moved, not from the boundary the push set.
-/// Measured: both steps' wall displacements equal `dt V` and `dt · 2V` to
-/// 0 and 2e-16 relative (the mesh moves by the prescribed speed times dt).
+/// Measured: `dt V` and `dt · 2V` to 9e-16 relative in both steps (the
+/// mesh moves by the prescribed speed times dt, to round-off).
 #[test]
 fn doubled_push_moves_the_wall_twice_as_fast() {
     let mut m = compression();
@@ -34,7 +34,7 @@ fn doubled_push_moves_the_wall_twice_as_fast() {
     let r = m.step().expect("step 1");
     let v1 = (top(&m) - z0) / r.dt;
     eprintln!("wall speed at 1×: {v1:e}");
-    assert!((v1 + 1.0).abs() < 1e-12, "wall speed at 1×: {v1}");
+    assert!((v1 + 1.0).abs() < 3e-15, "wall speed at 1×: {v1}");
     m.set_push_speed(2.0).expect("push 2×");
     assert_eq!(m.push_speed(), Some(2.0));
     assert_eq!(m.boundary().wall_velocity(Side::Top, m.time()), -2.0);
@@ -42,7 +42,7 @@ fn doubled_push_moves_the_wall_twice_as_fast() {
     let r = m.step().expect("step 2");
     let v2 = (top(&m) - z1) / r.dt;
     eprintln!("wall speed at 2×: {v2:e}");
-    assert!((v2 + 2.0).abs() < 2e-12, "wall speed at 2×: {v2}");
+    assert!((v2 + 2.0).abs() < 6e-15, "wall speed at 2×: {v2}");
 }
 
 /// In a viscous scene without gravity the flow is linear in the wall
@@ -65,7 +65,11 @@ fn doubled_push_doubles_a_viscous_flow() {
     let diff = va.iter().zip(vb).fold(0.0_f64, |m, (x, y)| m.max((y - 2.0 * x).abs()));
     eprintln!("max |v2 - 2 v1| / max |2 v1| = {:.3e}", diff / scale);
     assert!(scale > 0.5, "no flow: {scale}");
-    assert!(diff / scale < 7.5e-9, "the doubled flow is not twice the flow: {:.3e}", diff / scale);
+    assert!(
+        diff / scale < 7.5e-9,
+        "the doubled flow is not twice the flow: {:.3e}",
+        diff / scale
+    );
 }
 
 /// A refused push changes nothing: a scene whose sides prescribe no

@@ -28,7 +28,7 @@ impl LessonPanel {
     /// The panel (a strip with a button to open it, when closed).
     pub fn ui(&mut self, ui: &mut egui::Ui, frame: &PublishedFrame) -> Commands {
         if !self.open {
-            if ui.button("◀ lesson").on_hover_text("show the scene's lesson").clicked() {
+            if ui.button("« lesson").on_hover_text("show the scene's lesson").clicked() {
                 self.open = true;
             }
             return Vec::new();
@@ -36,29 +36,31 @@ impl LessonPanel {
         let mut out = Vec::new();
         ui.horizontal(|ui| {
             ui.label(RichText::new("Lesson").strong());
-            if ui.small_button("hide ▶").clicked() {
+            if ui.small_button("hide »").clicked() {
                 self.open = false;
             }
         });
         egui::ScrollArea::vertical().show(ui, |ui| {
             let scene = &frame.scene;
-            ui.label(RichText::new(&scene.title).heading());
+            let ctx = ui.ctx().clone();
+            let text = |s: &str| drawable(&ctx, s);
+            ui.label(RichText::new(text(&scene.title)).heading());
             if !scene.description.trim().is_empty() {
                 egui::CollapsingHeader::new("About this scene")
-                    .default_open(scene.lesson.is_none())
-                    .show(ui, |ui| ui.label(scene.description.trim()));
+                    .default_open(false)
+                    .show(ui, |ui| ui.label(text(&crate::scene::reflow(&scene.description))));
             }
             if let Some(lesson) = &scene.lesson {
                 ui.separator();
                 ui.label(RichText::new("What it shows").strong());
-                ui.label(&lesson.shows);
+                ui.label(text(&lesson.shows));
                 ui.separator();
                 ui.label(RichText::new("Try this").strong());
                 for (k, step) in lesson.steps.iter().enumerate() {
                     ui.add_space(4.0);
-                    ui.label(RichText::new(format!("{}. {}", k + 1, step.action)).strong());
-                    ui.label(format!("look at: {}", step.look));
-                    ui.label(format!("read: {}", step.read));
+                    ui.label(RichText::new(format!("{}. {}", k + 1, text(&step.action))).strong());
+                    ui.label(format!("look at: {}", text(&step.look)));
+                    ui.label(format!("read: {}", text(&step.read)));
                     if let Some((name, i)) = &step.probe {
                         ui.label(RichText::new(probe_now(frame, name, *i)).monospace());
                     }
@@ -70,15 +72,43 @@ impl LessonPanel {
     }
 }
 
+/// `s` with each character the window's fonts cannot draw replaced by a
+/// plain one (`⟨T⟩` as `<T>`, `≪` as `<<`, the dot of `ε̇` as a prime),
+/// or by `?`: a scene's text is the user's, and would otherwise show as
+/// boxes.
+pub fn drawable(ctx: &egui::Context, s: &str) -> String {
+    let font = egui::FontId::proportional(14.0);
+    ctx.fonts_mut(|f| {
+        let mut out = String::with_capacity(s.len());
+        for c in s.chars() {
+            if c.is_control() || f.has_glyph(&font, c) {
+                out.push(c);
+                continue;
+            }
+            out.push_str(match c {
+                '⟨' => "<",
+                '⟩' => ">",
+                '≪' => "<<",
+                '≫' => ">>",
+                '→' => "->",
+                '←' => "<-",
+                '\u{307}' => "'",
+                _ => "?",
+            });
+        }
+        out
+    })
+}
+
 /// The probe's value now, and its analytic value where it has one.
 fn probe_now(frame: &PublishedFrame, name: &str, i: usize) -> String {
     let Some(p) = frame.probes.get(i) else {
-        return format!("now: {name} —");
+        return format!("{name} now —");
     };
     match (p.values.last(), p.analytic.last().copied().flatten()) {
-        (Some(v), Some(a)) => format!("now: {name} = {v:.4e} (analytic {a:.4e})"),
-        (Some(v), None) => format!("now: {name} = {v:.4e}"),
-        (None, _) => format!("now: {name} — (step the model)"),
+        (Some(v), Some(a)) => format!("{name} now {v:.4e}, analytic {a:.4e}"),
+        (Some(v), None) => format!("{name} now {v:.4e}"),
+        (None, _) => format!("{name} now — (step the model)"),
     }
 }
 

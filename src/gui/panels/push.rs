@@ -26,12 +26,16 @@ impl PushPanel {
         self.push = frame.push;
     }
 
+    /// Whether the model has a push to show (some side prescribes a velocity).
+    pub fn has_push(&self) -> bool {
+        self.push.is_some() && self.scene_push.is_some()
+    }
+
     pub fn ui(&mut self, ui: &mut egui::Ui, frame: &PublishedFrame) -> Commands {
-        ui.label(RichText::new("Boundary").strong());
         let (Some(push), Some(centre)) = (self.push.as_mut(), self.scene_push) else {
-            ui.label("push: no side prescribes a velocity (nothing to push)");
             return Vec::new();
         };
+        ui.label(RichText::new("Boundary").strong());
         let changed = log_slider(ui, push, centre, "boundary push", "")
             .then_some(*push)
             .map(|v| vec![Command::SetPush(v)])

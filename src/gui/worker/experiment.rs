@@ -57,10 +57,15 @@ impl ExperimentRun {
 /// is shorter than the scene's (De below the scene's), and the scene's
 /// `dt_e` otherwise, so every run resolves its relaxation as the scene does.
 pub fn deborah_runs(scene: &Scene) -> Option<Vec<ExperimentRun>> {
-    let (probe, shear) = scene.spec.probes.iter().enumerate().find_map(|(i, p)| match &p.analytic {
-        Some(Analytic::MaxwellShear(m)) => Some((i, m.clone())),
-        _ => None,
-    })?;
+    let (probe, shear) = scene
+        .spec
+        .probes
+        .iter()
+        .enumerate()
+        .find_map(|(i, p)| match &p.analytic {
+            Some(Analytic::MaxwellShear(m)) => Some((i, m.clone())),
+            _ => None,
+        })?;
     let material = scene
         .spec
         .materials
