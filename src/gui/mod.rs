@@ -16,6 +16,8 @@
 //! - [`panels::RunPanel`]: the pacing (steps/frame, max steps/s); play, step, reset and their hotkeys.
 //! - [`panels::ColourPanel`]: the chosen colouring (field, map, log, fixed limits).
 //! - [`panels::MaterialPanel`]: the selected material, its edited copies and the model's values at load.
+//! - [`panels::PushPanel`]: the edited boundary push and the model's at load (the centre of its slider's range).
+//! - [`panels::LessonPanel`]: whether it is open (the lesson and description come with the frame's scene; the Deborah experiment's runs are built from it and run by the worker).
 //! - [`panels::ThermalPanel`]: the edited Rayleigh number and the scene's (the centre of its slider's range).
 //! - [`panels::TimePanel`]: the edited dt cap and dt_e and the centres of their slider ranges.
 //! - [`panels::ViewPanel`]: mesh/arrow/isotherm/probe-plot switches, particle size, pan and zoom, screenshots.

@@ -23,7 +23,7 @@
 //! ```
 //!
 //! What the window may change on a running model (material parameters,
-//! `dt_e`, `dt_max`, the Rayleigh number) is not stored: a headless run
+//! `dt_e`, `dt_max`, the Rayleigh number, the boundary's push) is not stored: a headless run
 //! never changes them, and a resumed one takes them from the scene.
 
 use super::Model;
