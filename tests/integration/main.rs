@@ -27,6 +27,7 @@ mod solver {
     mod jaumann;
     mod mixing;
     mod pressure_guess;
+    mod push;
     mod stokes_convergence;
     mod time_step;
     mod viscosity_jump;
@@ -36,6 +37,7 @@ mod io {
     mod bench;
     mod checkpoint;
     mod cli;
+    mod lesson;
     #[cfg(feature = "rerun")]
     mod record;
     mod scene_errors;
@@ -45,4 +47,5 @@ mod io {
 #[cfg(feature = "gui")]
 mod window {
     mod gui;
+    mod gui_lessons;
 }
