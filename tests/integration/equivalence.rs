@@ -1015,7 +1015,7 @@ const MATRIX: &[Case] = &[
     case!("half-space-cooling.toml", MIRROR, HALF_SPACE, 10, 0.0, 1e-15),
     case!("blankenbach-1a.toml", MIRROR, SQUARE_16, 10, 4.1e-15, 1.3e-14),
     case!("tosi-stagnant-lid.toml", MIRROR, SQUARE_16, 10, 4.1e-12, 1.3e-11),
-    case!("lid-regimes.toml", MIRROR, LID, 5, 2.9e-12, 8.6e-12),
+    case!("lid-regimes.toml", MIRROR, LID, 5, 5.0e-12, 1.5e-11),
     case!("shear-bands.toml", MIRROR, BANDS, 2, 0.0, 1e-15),
     case!("subduction-initiation.toml", MIRROR, SUBDUCTION, 3, 1.4e-9, 4.3e-9),
     case!("spiegelman.toml", MIRROR, SPIEGELMAN, 1, 0.0, 1e-15),
@@ -1036,10 +1036,10 @@ const MATRIX: &[Case] = &[
     case!("half-space-cooling.toml", SHIFT, HALF_SPACE, 10, 0.0, 1e-15),
     case!("blankenbach-1a.toml", SHIFT, SQUARE_16, 10, 2.9e-13, 8.8e-13),
     case!("tosi-stagnant-lid.toml", SHIFT, SQUARE_16, 10, 6.5e-12, 2.0e-11),
-    case!("lid-regimes.toml", SHIFT, LID, 5, 7.7e-12, 2.4e-11),
+    case!("lid-regimes.toml", SHIFT, LID, 5, 6.0e-12, 1.8e-11),
     case!("shear-bands.toml", SHIFT, BANDS, 2, 8.0e-11, 2.4e-10),
     case!("subduction-initiation.toml", SHIFT, SUBDUCTION, 3, 4.7e-9, 1.5e-8),
-    case!("spiegelman.toml", SHIFT, SPIEGELMAN, 1, 2.4e-7, 7.1e-7),
+    case!("spiegelman.toml", SHIFT, SPIEGELMAN, 1, 7.9e-11, 2.4e-10),
     // Plate flexure shifted: a floating box (free surface over an
     // open-hydrostatic base) has a rigid vertical mode in the solve without
     // the surface's weight, so its first step starts at the cap instead of
@@ -1063,7 +1063,7 @@ const MATRIX: &[Case] = &[
     case!("plate-flexure.toml", MANTLE_SI, FLEXURE, 5, 1.4e-8, 4.2e-8),
     case!("shear-bands.toml", MANTLE_SI, BANDS, 2, 5.8e-11, 1.8e-10),
     case!("subduction-initiation.toml", MANTLE_SI, SUBDUCTION, 3, 1.2e-9, 3.7e-9),
-    case!("spiegelman.toml", Equivalence::Affine(AffineMap::SpiegelmanScales), SPIEGELMAN, 1, 1.1e-8, 3.3e-8),
+    case!("spiegelman.toml", Equivalence::Affine(AffineMap::SpiegelmanScales), SPIEGELMAN, 1, 2.4e-10, 7.2e-10),
 
     // A yield law that never acts (cohesion 1e30 on every material without
     // one) changes no probe beyond the solver tolerances.

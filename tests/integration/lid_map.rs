@@ -19,9 +19,9 @@ fn lid_regime_thresholds() {
 /// 60 steps each: no cell blows up or fails, every cell has a mobility
 /// window, and at μ = 1e4 the lid's mobility falls as its yield stress
 /// rises, from a moving lid to a stagnant one. Measured mean mobilities at
-/// μ = 1e4: 0.594, 0.293 and 0.0051 at τ_yield = 0.1, 3 and 100 (mobile,
+/// μ = 1e4: 0.594, 0.296 and 0.0054 at τ_yield = 0.1, 3 and 100 (mobile,
 /// transitional, stagnant); bounds: the weak lid above 0.2 (a third of
-/// it), the strong one below 0.015 (3×). 6 × 60 steps in about 15 s on one
+/// it), the strong one below 0.015 (2.8×). 6 × 60 steps in about 15 s on one
 /// core; the full map's 600 steps per cell are in the README.
 #[test]
 fn lid_map_quick_corners_are_stable() {

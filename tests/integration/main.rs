@@ -19,6 +19,7 @@ mod jaumann;
 mod lid_map;
 mod mixing;
 mod nonlinear;
+mod nonlinear_convergence;
 mod plasticity;
 mod pressure_guess;
 mod profiles;

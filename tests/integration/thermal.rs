@@ -117,9 +117,9 @@ fn blankenbach_1a_reaches_the_published_steady_state() {
 
 /// The lid-regimes scene's two end regimes, by their mobility (surface rms
 /// velocity over the box's rms velocity) over the last 200 of 600 steps.
-/// Measured: with τ_yield = 100 the lid is stagnant, mobility 0.0068–0.0124;
+/// Measured: with τ_yield = 100 the lid is stagnant, mobility 0.0074–0.0138;
 /// with τ_yield = 0.3 it breaks into plates, mobility 0.82–0.98. The bounds:
-/// stagnant below 0.037 (3× its largest), mobile above 0.27 (its smallest
+/// stagnant below 0.037 (2.7× its largest), mobile above 0.27 (its smallest
 /// over 3).
 #[test]
 fn lid_regimes_stagnant_with_a_strong_lid_and_mobile_with_a_weak_one() {
