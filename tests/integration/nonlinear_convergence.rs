@@ -65,9 +65,9 @@ fn converged_steps(name: &str, set: &[&str], steps: usize, max_iterations: usize
 
 /// The lid-regime scene with Anderson(3) mixing: measured 17 iterations in
 /// the first step, 6–9 in the next nine (6.6 on average over the first
-/// 40), every one to 1e-4. Its former settings, Picard capped at 4
-/// iterations, stop short in every step (residual 0.44, 0.036 and 0.035 in
-/// the first three against 1e-4; 6e-4 at best over 40 steps).
+/// 40), every one to 1e-4. Picard capped at 4 iterations stops short in
+/// every step (residual 0.44, 0.036 and 0.035 in the first three against
+/// 1e-4; 6e-4 at best over 40 steps).
 #[test]
 fn lid_regimes_converges_every_step() {
     let scene = load("lid-regimes.toml", &[]);
@@ -102,9 +102,8 @@ fn shear_bands_converges_every_step() {
 }
 
 /// The Spiegelman case with Picard–Newton: measured 54 iterations to a
-/// residual of 4.1e-13 and a velocity change below 1e-6; Anderson(5), the
-/// scene's former method, stops at 200 iterations with the velocity still
-/// changing by 2.4e-6.
+/// residual of 4.1e-13 and a velocity change below 1e-6; Anderson(5) stops
+/// at 200 iterations with the velocity still changing by 2.4e-6.
 #[test]
 fn spiegelman_converges_with_newton() {
     let scene = load("spiegelman.toml", &[]);
