@@ -26,6 +26,7 @@ mod solver {
     mod factor_reuse;
     mod jaumann;
     mod mixing;
+    mod nonlinear_convergence;
     mod pressure_guess;
     mod push;
     mod stokes_convergence;
