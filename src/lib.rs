@@ -37,6 +37,7 @@ pub mod scene;
 pub mod stability;
 pub mod stokes;
 pub mod swarm;
+pub mod sweep;
 pub mod thermal;
 pub mod threads;
 pub mod timing;

@@ -100,6 +100,10 @@ enum Command {
         #[arg(long, default_value_t = 16)]
         per_cell: usize,
     },
+    /// Run a scene over a grid (or list) of `--set` values, each cell its own
+    /// run, on this machine's cores or as a Slurm job array; merged into
+    /// results.csv and map.md.
+    Sweep(Box<vepic::sweep::SweepArgs>),
     /// One case of the bench sweep, run by `vepic bench` in a child process
     /// so its peak memory is its own.
     #[command(hide = true)]
@@ -321,6 +325,7 @@ fn main() -> ExitCode {
                 exe.and_then(|exe| vepic::bench::run_sweep(quick, &out, scenes.as_deref(), exe.as_deref()))
             }
         }
+        Some(Command::Sweep(args)) => vepic::sweep::run(&args),
         Some(Command::BenchCase { scene, set }) => vepic::bench::sweep::run_child(&scene, &set),
         Some(Command::Stability {
             quick,

@@ -27,6 +27,7 @@ mod rayleigh_taylor;
 mod record;
 mod scene_errors;
 mod stokes_convergence;
+mod sweep;
 mod thermal;
 mod time_step;
 mod viscosity_jump;
