@@ -490,21 +490,20 @@ pub fn lid_markdown(cells: &[LidCell], quick: bool, steps: u64) -> String {
     md
 }
 
-/// `vepic stability --lid-regimes`: writes lid-regimes.csv and lid-regimes.md into `out`.
+/// `vepic stability --lid-regimes`: writes lid-regimes.csv and
+/// lid-regimes.md into `out`, the cells run as a sweep on every core
+/// (`crate::sweep::stability`; its cells in `out/sweep/`, so a map stopped
+/// part-way goes on where it stopped).
 pub fn run_lid_regimes(quick: bool, steps: u64, out: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let start = std::time::Instant::now();
-    let cells = lid_map(quick, steps, |c| {
-        eprintln!(
-            "τ_yield = {}, μ = {}: {} {} after {} steps (t = {:.4e}), {:.1} s",
-            c.cohesion, c.shear_modulus, c.status, c.regime, c.steps, c.time, c.wall_s
-        );
-    });
-    let total = start.elapsed().as_secs_f64();
+    crate::sweep::stability::run_lid_regimes(quick, steps, out)
+}
+
+/// The lid map's CSV: one row per cell, the header first.
+pub fn lid_csv(cells: &[LidCell]) -> String {
     let mut csv = String::from(
         "cohesion,shear_modulus,status,steps,time,max_speed_over_reference,mobility_mean,mobility_min,mobility_max,regime,wall_s,message\n",
     );
-    for c in &cells {
+    for c in cells {
         let (mean, min, max) = c
             .mobility
             .map_or((String::new(), String::new(), String::new()), |(a, b, m)| {
@@ -523,10 +522,5 @@ pub fn run_lid_regimes(quick: bool, steps: u64, out: &Path) -> anyhow::Result<()
             c.message.replace('"', "'")
         ));
     }
-    let mut md = lid_markdown(&cells, quick, steps);
-    md.push_str(&format!("\n{} cells in {total:.0} s.\n", cells.len()));
-    std::fs::write(out.join("lid-regimes.csv"), &csv)?;
-    std::fs::write(out.join("lid-regimes.md"), &md)?;
-    std::io::stdout().write_all(md.as_bytes())?;
-    Ok(())
+    csv
 }

@@ -18,6 +18,8 @@ use super::{Cell, Plan};
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CellRecord {
     pub scene: String,
+    /// FNV-1a digest of the scene file's text: an edited scene runs again.
+    pub scene_digest: String,
     pub overrides: Vec<String>,
     pub steps: Option<u64>,
     pub until: Option<f64>,
@@ -40,11 +42,12 @@ pub fn steps_path(plan: &Plan, k: usize) -> std::path::PathBuf {
 }
 
 /// The cell's record, where it holds for the cell's present run (same
-/// scene, overrides, steps and time): the cell is finished.
+/// scene and scene text, overrides, steps and time): the cell is finished.
 pub fn finished(plan: &Plan, cell: &Cell) -> Option<CellRecord> {
     let text = std::fs::read_to_string(record_path(plan, cell.index)).ok()?;
     let record: CellRecord = toml::from_str(&text).ok()?;
     let same = record.scene == plan.spec.scene.display().to_string()
+        && record.scene_digest == plan.scene_digest
         && record.overrides == plan.spec.overrides(cell)
         && record.steps == plan.spec.steps
         && record.until == plan.spec.until;
@@ -126,6 +129,7 @@ pub fn run_cell(plan: &Plan, cell: &Cell, threads: Option<usize>) -> anyhow::Res
     }
     let record = CellRecord {
         scene: plan.spec.scene.display().to_string(),
+        scene_digest: plan.scene_digest.clone(),
         overrides,
         steps: plan.spec.steps,
         until: plan.spec.until,

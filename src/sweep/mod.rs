@@ -18,6 +18,7 @@ pub mod local;
 pub mod merge;
 pub mod slurm;
 pub mod spec;
+pub mod stability;
 
 use std::path::{Path, PathBuf};
 
@@ -75,6 +76,16 @@ pub struct Plan {
     pub out: PathBuf,
     /// The `vepic` binary each cell runs.
     pub exe: PathBuf,
+    /// FNV-1a digest of the scene's text (hex).
+    pub scene_digest: String,
+}
+
+/// The 64-bit FNV-1a digest of `bytes`, in hex.
+fn fnv1a(bytes: &[u8]) -> String {
+    let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("{h:016x}")
 }
 
 impl Plan {
@@ -87,7 +98,15 @@ impl Plan {
         std::fs::create_dir_all(out.join("cells")).with_context(|| format!("creating {}", out.display()))?;
         let out = std::fs::canonicalize(out).with_context(|| format!("resolving {}", out.display()))?;
         let cells = spec.cells();
-        Ok(Plan { spec, cells, out, exe })
+        let text = std::fs::read(&spec.scene).with_context(|| format!("reading {}", spec.scene.display()))?;
+        let scene_digest = fnv1a(&text);
+        Ok(Plan {
+            spec,
+            cells,
+            out,
+            exe,
+            scene_digest,
+        })
     }
 
     /// The folder of cell `k`.
@@ -105,8 +124,19 @@ impl Plan {
     }
 }
 
-/// `vepic sweep`.
+/// `vepic sweep`: [`execute`], then the map to the standard output.
 pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
+    if let Some((plan, merged)) = execute(args)? {
+        use std::io::Write;
+        let map = merge::map_markdown(&plan, &merged);
+        std::io::stdout().write_all(map.as_bytes()).context("writing the map")?;
+    }
+    Ok(())
+}
+
+/// Runs the unfinished cells (or with `--cell`, that one, returning None)
+/// and writes `results.csv` and `map.md`.
+pub fn execute(args: &SweepArgs) -> anyhow::Result<Option<(Plan, merge::Merged)>> {
     let exe = std::env::current_exe().context("locating the vepic binary that runs the cells")?;
     let plan = Plan::new(&args.spec, &args.out, args.steps, exe)?;
     if let Some(k) = args.cell {
@@ -117,7 +147,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         if local::finished(&plan, cell).is_none() {
             local::run_cell(&plan, cell, None)?;
         }
-        return Ok(());
+        return Ok(None);
     }
     let start = std::time::Instant::now();
     let pending = plan.unfinished();
@@ -159,8 +189,6 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
     let map = merge::map_markdown(&plan, &merged);
     std::fs::write(plan.out.join("map.md"), &map)
         .with_context(|| format!("writing {}", plan.out.join("map.md").display()))?;
-    use std::io::Write;
-    std::io::stdout().write_all(map.as_bytes()).context("writing the map")?;
     eprintln!(
         "{} cells ({} run now) in {:.1} s: {} and {}",
         plan.cells.len(),
@@ -169,5 +197,5 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<()> {
         plan.out.join("results.csv").display(),
         plan.out.join("map.md").display()
     );
-    Ok(())
+    Ok(Some((plan, merged)))
 }

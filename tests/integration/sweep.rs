@@ -447,3 +447,36 @@ fn slurm_sweep_equals_local() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `vepic stability --lid-regimes` runs its map as a sweep: its
+/// lid-regimes.csv equals the map run in this process cell by cell
+/// (`stability::lid_map`, the same formatting), field for field but the
+/// wall time; run again, it finds every cell finished.
+#[test]
+fn stability_lid_map_is_a_sweep() {
+    let dir = temp("stability");
+    let run = || {
+        Command::new(EXE)
+            .args(["stability", "--lid-regimes", "--quick", "--steps", "3", "--out"])
+            .arg(&dir)
+            .output()
+            .unwrap()
+    };
+    ok(&run());
+    let fields = |csv: &str| -> Vec<Vec<String>> {
+        csv.lines()
+            .map(|l| {
+                let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+                f.remove(10); // wall_s
+                f
+            })
+            .collect()
+    };
+    let swept = std::fs::read_to_string(dir.join("lid-regimes.csv")).unwrap();
+    let in_process = vepic::stability::lid_csv(&vepic::stability::lid_map(true, 3, |_| {}));
+    assert_eq!(fields(&swept), fields(&in_process));
+    let err = ok(&run());
+    assert!(err.contains("6 of 6 cells finished already"), "{err}");
+    assert_eq!(std::fs::read_to_string(dir.join("lid-regimes.csv")).unwrap(), swept);
+    std::fs::remove_dir_all(&dir).ok();
+}
