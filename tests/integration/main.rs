@@ -42,6 +42,7 @@ mod io {
     #[cfg(feature = "rerun")]
     mod record;
     mod scene_errors;
+    mod sweep;
     mod vtk;
 }
 
