@@ -14,6 +14,10 @@ pub enum Shape {
     Circle { centre: [f64; 2], radius: f64 },
     /// A simple polygon (even–odd rule), vertices in order.
     Polygon { vertices: Vec<[f64; 2]> },
+    /// The band of width `width` along the segment `from → to`: the points
+    /// within `width / 2` of the segment's line whose projection falls on
+    /// the segment (a rectangle turned to the segment, flat ends).
+    Band { from: [f64; 2], to: [f64; 2], width: f64 },
     /// Below the curve `z = z0 + a cos(2π x / λ)` (the Rayleigh–Taylor interface).
     BelowCosine { z0: f64, amplitude: f64, wavelength: f64 },
 }
@@ -51,6 +55,17 @@ impl Shape {
                 }
                 inside
             }
+            Shape::Band { from, to, width } => {
+                // With d = to − from and q = (x, z) − from: the projection
+                // q·d / |d|² lies in [0, 1], and the distance from the line,
+                // |d × q| / |d|, is at most width / 2 (squared, so no root).
+                let (dx, dz) = (to[0] - from[0], to[1] - from[1]);
+                let (qx, qz) = (x - from[0], z - from[1]);
+                let length2 = dx * dx + dz * dz;
+                let along = qx * dx + qz * dz;
+                let across = dx * qz - dz * qx;
+                along >= 0.0 && along <= length2 && 4.0 * across * across <= width * width * length2
+            }
             Shape::BelowCosine {
                 z0,
                 amplitude,
@@ -78,6 +93,7 @@ impl Shape {
                     .sum();
                 Some(0.5 * twice.abs())
             }
+            Shape::Band { from, to, width } => Some(width * (to[0] - from[0]).hypot(to[1] - from[1])),
             _ => None,
         }
     }
@@ -113,5 +129,23 @@ mod tests {
         assert!(tri.contains(0.2, 0.2));
         assert!(!tri.contains(0.8, 0.8));
         assert!((tri.area().unwrap() - 0.5).abs() < 1e-15);
+    }
+
+    /// A band along the diagonal of the unit square, 0.2 wide: the point
+    /// 0.1/√2·(1, −1) off its middle is on its edge, a little further is
+    /// out, and the ends are flat (a point beyond `to` along the line is out).
+    #[test]
+    fn band_contains() {
+        let band = Shape::Band {
+            from: [0.0, 0.0],
+            to: [1.0, 1.0],
+            width: 0.2,
+        };
+        let off = 0.1 / 2f64.sqrt();
+        assert!(band.contains(0.5 + 0.99 * off, 0.5 - 0.99 * off));
+        assert!(!band.contains(0.5 + 1.01 * off, 0.5 - 1.01 * off));
+        assert!(band.contains(0.0, 0.0));
+        assert!(!band.contains(1.01, 1.01));
+        assert!((band.area().unwrap() - 0.2 * 2f64.sqrt()).abs() < 1e-15);
     }
 }

@@ -40,6 +40,7 @@ mod advect;
 mod boundary_terms;
 mod checkpoint;
 mod energy;
+mod paint;
 mod solve;
 mod time_step;
 
@@ -49,6 +50,7 @@ use rayon::prelude::*;
 
 pub use advect::{MAX_ASPECT_RATIO, MIDPOINT_DECAY_LIMIT};
 pub use boundary_terms::LithostaticColumn;
+pub use paint::{PaintReport, Stroke};
 pub use time_step::{COURANT_TOLERANCE, MAX_REDOS};
 
 use crate::boundary::{Boundary, Side, SideCondition};

@@ -351,6 +351,17 @@ pub enum GeometryFile {
         #[serde(default, deserialize_with = "optional_pair")]
         stress: Option<[f64; 2]>,
     },
+    /// The band `width` wide along the segment `from → to` (flat ends).
+    Band {
+        material: String,
+        #[serde(deserialize_with = "pair")]
+        from: [f64; 2],
+        #[serde(deserialize_with = "pair")]
+        to: [f64; 2],
+        width: f64,
+        #[serde(default, deserialize_with = "optional_pair")]
+        stress: Option<[f64; 2]>,
+    },
     BelowCosine {
         material: String,
         z0: f64,
@@ -370,6 +381,7 @@ impl GeometryFile {
             | GeometryFile::Rectangle { stress, .. }
             | GeometryFile::Circle { stress, .. }
             | GeometryFile::Polygon { stress, .. }
+            | GeometryFile::Band { stress, .. }
             | GeometryFile::BelowCosine { stress, .. } => *stress,
         }
     }
@@ -725,7 +737,7 @@ pub(super) fn check_tagged_array_lengths(path: &Path, text: &str, overridden: &[
     };
     if let Some(entries) = doc.get("geometry").and_then(toml_edit::Item::as_array_of_tables) {
         for (k, t) in entries.iter().enumerate() {
-            for key in ["x", "z", "centre", "stress"] {
+            for key in ["x", "z", "centre", "from", "to", "stress"] {
                 if let Some(v) = t.get(key).and_then(toml_edit::Item::as_value) {
                     pair_len(format!("geometry.{k}.{key}"), v)?;
                 }

@@ -14,6 +14,7 @@ mod checked;
 mod file;
 mod locate;
 mod overrides;
+pub mod save;
 mod validate;
 
 use std::path::{Path, PathBuf};

@@ -698,7 +698,8 @@ impl Validator<'_> {
     }
 
     /// A geometry entry's shape: finite coordinates, increasing ranges, a
-    /// positive radius and wavelength, a polygon of 3 vertices or more with an area.
+    /// positive radius and wavelength, a polygon of 3 vertices or more with an
+    /// area, a band of positive width along a segment of positive length.
     fn shape<'g>(&self, base: &str, g: &'g GeometryFile) -> Result<(&'g str, Shape)> {
         Ok(match g {
             GeometryFile::Everywhere { material, .. } => (material, Shape::Everywhere),
@@ -746,6 +747,32 @@ impl Validator<'_> {
                     return Err(self.err(&format!("{base}.vertices"), "the polygon has zero area"));
                 }
                 (material, shape)
+            }
+            GeometryFile::Band {
+                material,
+                from,
+                to,
+                width,
+                ..
+            } => {
+                for (field, p) in [("from", from), ("to", to)] {
+                    self.finite(&format!("{base}.{field}"), p[0])?;
+                    self.finite(&format!("{base}.{field}"), p[1])?;
+                }
+                if from == to {
+                    return Err(self.err(
+                        &format!("{base}.to"),
+                        "the band's ends coincide: a band needs a segment of positive length",
+                    ));
+                }
+                (
+                    material,
+                    Shape::Band {
+                        from: *from,
+                        to: *to,
+                        width: self.positive(&format!("{base}.width"), *width, "the width")?,
+                    },
+                )
             }
             GeometryFile::BelowCosine {
                 material,

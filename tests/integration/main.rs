@@ -15,10 +15,13 @@ mod factor_reuse;
 mod flexure;
 #[cfg(feature = "gui")]
 mod gui;
+#[cfg(feature = "gui")]
+mod gui_paint;
 mod jaumann;
 mod lid_map;
 mod mixing;
 mod nonlinear;
+mod paint;
 mod plasticity;
 mod pressure_guess;
 mod profiles;
