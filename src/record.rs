@@ -357,6 +357,17 @@ impl Recorder {
         self.flush()
     }
 
+    /// An edit of the model (the window's paint tool) as a line of the
+    /// `edits` text log, at the step and model time it was made: a replay
+    /// shows what was painted, where and when, beside the particles.
+    pub fn log_edit(&mut self, model: &Model, what: &str) -> Result<(), RecordError> {
+        let step = i64::try_from(model.step_count()).unwrap_or(i64::MAX);
+        self.rec.set_time_sequence("step", step);
+        self.rec.set_duration_secs("model_time", model.time() / self.time_scale);
+        self.log("edits", &rerun::TextLog::new(what.to_string()))?;
+        self.flush()
+    }
+
     /// Each profile as one strip of (x or s, value); its analytic curve
     /// beside it, dashed in the window, grey here.
     fn log_profiles(&self, model: &Model, report: &StepReport) -> Result<(), RecordError> {
@@ -626,6 +637,10 @@ impl Recorder {
 impl StepSink for Recorder {
     fn write(&mut self, model: &Model, report: &StepReport) -> crate::Result<()> {
         Ok(self.log_step(model, report)?)
+    }
+
+    fn edit(&mut self, model: &Model, what: &str) -> crate::Result<()> {
+        Ok(self.log_edit(model, what)?)
     }
 
     fn finish(&mut self) -> crate::Result<()> {

@@ -8,8 +8,8 @@ use anyhow::Context as _;
 use eframe::egui::{self, Rect};
 
 use super::panels::{
-    ColourPanel, Commands, MaterialPanel, MessageBar, RecordPanel, RunPanel, ScenePanel, StatusBar, ThermalPanel,
-    TimePanel, TimelinePanel, ViewPanel,
+    ColourPanel, Commands, MaterialPanel, MessageBar, PaintPanel, RecordPanel, RunPanel, ScenePanel, StatusBar,
+    ThermalPanel, TimePanel, TimelinePanel, ViewPanel,
 };
 use super::plots::ProbePlot;
 use super::settings::Settings;
@@ -37,6 +37,7 @@ pub struct VepicApp {
     pub run: RunPanel,
     pub colour: ColourPanel,
     pub material: MaterialPanel,
+    pub paint: PaintPanel,
     pub thermal: ThermalPanel,
     pub time: TimePanel,
     pub timeline: TimelinePanel,
@@ -95,6 +96,7 @@ impl VepicApp {
             run,
             colour: ColourPanel::new(&settings),
             material: MaterialPanel::default(),
+            paint: PaintPanel::default(),
             thermal: ThermalPanel::default(),
             time: TimePanel::default(),
             timeline: TimelinePanel::default(),
@@ -175,6 +177,7 @@ impl VepicApp {
     fn sync_from_model(&mut self) {
         let f = self.frame.clone();
         self.material.sync(&f);
+        self.paint.sync(&f);
         self.thermal.sync(&f);
         self.time.sync(&f);
         self.colour.sync(&f);
@@ -227,6 +230,7 @@ impl VepicApp {
         egui::CentralPanel::default().show(ui, |ui| {
             commands.extend(self.messages.ui(ui, &frame, self.worker.alive()));
             self.view.view_ui(ui, &frame);
+            commands.extend(self.paint.view_ui(ui, &frame, self.view.rect(), self.view.transform()));
         });
         self.dispatch(commands);
         self.status.frame_ends(t0);
@@ -241,6 +245,8 @@ impl VepicApp {
         out.extend(self.colour.ui(ui, frame));
         ui.separator();
         out.extend(self.material.ui(ui, frame));
+        ui.separator();
+        out.extend(self.paint.ui(ui, frame));
         ui.separator();
         if frame.temperature.is_some() {
             out.extend(self.thermal.ui(ui, frame));

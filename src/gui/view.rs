@@ -36,7 +36,7 @@ impl Default for ViewTransform {
 }
 
 impl ViewTransform {
-    fn to_screen(self, rect: Rect, x: f64, z: f64) -> Pos2 {
+    pub fn to_screen(self, rect: Rect, x: f64, z: f64) -> Pos2 {
         let c = rect.center();
         pos2(
             c.x + ((x - self.centre[0]) as f32) * self.zoom,
@@ -44,7 +44,7 @@ impl ViewTransform {
         )
     }
 
-    fn to_world(self, rect: Rect, p: Pos2) -> [f64; 2] {
+    pub fn to_world(self, rect: Rect, p: Pos2) -> [f64; 2] {
         let c = rect.center();
         [
             self.centre[0] + ((p.x - c.x) / self.zoom) as f64,

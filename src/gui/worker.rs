@@ -15,6 +15,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 
+mod edits;
+pub use edits::Edit;
+
 use super::RecorderFactory;
 use super::particles::{Instance, lattice_spacing};
 use super::timeline::{EarlierRun, MAX_EARLIER_RUNS, Parameters, RunCurves, Snapshot, Timeline};
@@ -88,6 +91,15 @@ pub enum Command {
     SaveCheckpoint(PathBuf),
     /// Replace the model by a checkpoint's (its scene and state).
     LoadCheckpoint(PathBuf),
+    /// Paint `stroke` with material `material` (an index into the scene's
+    /// materials) between steps: an event of the timeline ([`Edit`]).
+    Paint {
+        stroke: crate::model::Stroke,
+        material: usize,
+    },
+    /// "Save as scene…": the TOML (before the first step, the edits as
+    /// `[[geometry]]`; later, with a checkpoint `.npz` beside it).
+    SaveScene(PathBuf),
 }
 
 /// One probe's history.
@@ -184,6 +196,12 @@ pub struct PublishedFrame {
     pub topography: Vec<f64>,
     /// The scene's profiles, in the order of the report's values.
     pub profiles: Vec<ProfileInfo>,
+    /// Each particle's material, in the order of [`PublishedFrame::instances`].
+    pub particle_materials: Vec<u16>,
+    /// The edits of the run as it stands (a rewind drops those after it).
+    pub edits: Vec<Edit>,
+    /// The last edit, as a sentence.
+    pub edit_note: Option<String>,
 }
 
 /// What the profile plot needs to know of a profile besides its values.
@@ -246,6 +264,8 @@ impl Worker {
             recorder_factory: recorder,
             recorder: None,
             recorded_steps: 0,
+            edits: Vec::new(),
+            edit_note: None,
         };
         state.reset_probes();
         state.snapshot();
@@ -355,6 +375,9 @@ struct State {
     recorder_factory: Option<RecorderFactory>,
     recorder: Option<(PathBuf, Box<dyn StepSink>)>,
     recorded_steps: u64,
+    /// The paint tool's edits on this run ([`edits`]).
+    edits: Vec<Edit>,
+    edit_note: Option<String>,
 }
 
 impl State {
@@ -493,6 +516,8 @@ impl State {
             }
             Command::SaveCheckpoint(path) => self.save_checkpoint(&path),
             Command::LoadCheckpoint(path) => self.load_checkpoint(&path),
+            Command::Paint { stroke, material } => self.paint(stroke, material),
+            Command::SaveScene(path) => self.save_scene(&path),
         }
     }
 
@@ -550,6 +575,7 @@ impl State {
             p.analytic.truncate(len);
         }
         self.timeline.truncate_after(step);
+        self.drop_edits_from(step);
         self.report = report;
         self.playing = false;
         self.broken = false;
@@ -655,6 +681,8 @@ impl State {
         }
         self.reset_probes();
         self.timeline.clear();
+        self.edits.clear();
+        self.edit_note = None;
         self.snapshot();
     }
 
@@ -850,6 +878,9 @@ impl State {
                     surface: matches!(p.path, crate::probe::ProfilePath::Surface { .. }),
                 })
                 .collect(),
+            particle_materials: self.model.swarm().material.clone(),
+            edits: self.edits.clone(),
+            edit_note: self.edit_note.clone(),
         }
     }
 }

@@ -63,6 +63,13 @@ pub trait StepSink: Send {
         Ok(())
     }
 
+    /// Called when the window edits the model between steps
+    /// ([`crate::model::Model::paint`]), with the model after the edit and
+    /// a sentence saying what, where and when: for a sink that logs events.
+    fn edit(&mut self, _model: &Model, _what: &str) -> Result<()> {
+        Ok(())
+    }
+
     /// Closes the output after the last step (also after a failed step, so
     /// what was written is complete); the sink is dropped afterwards.
     fn finish(&mut self) -> Result<()> {

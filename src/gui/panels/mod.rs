@@ -12,6 +12,7 @@
 mod colour;
 mod material;
 mod messages;
+mod paint;
 mod record;
 mod run;
 mod scene;
@@ -26,6 +27,7 @@ use eframe::egui::{self, Slider};
 pub use colour::ColourPanel;
 pub use material::MaterialPanel;
 pub use messages::MessageBar;
+pub use paint::{PaintPanel, Tool};
 pub use record::RecordPanel;
 pub use run::RunPanel;
 pub use scene::{ScenePanel, scene_files};
