@@ -141,6 +141,74 @@ fn gui_brush_drag_paints_exactly_the_particles_within_the_stroke() {
     assert!(after.snapshots.iter().any(|s| s.0 == 2), "no snapshot before the edit");
 }
 
+/// A line dragged with the line tool lays a band of the width set: the
+/// particles it changes are those within w/2 of the dragged segment's line
+/// whose projection falls on it (counted here in the segment's frame from
+/// the drawn positions), and the farthest of them lies within a particle
+/// spacing of w/2. Measured at 16 × 16, 4 ppc (spacing 0.125 across, 0.03125
+/// up): 0.1 wide, the farthest changed particle 0.0459 from the line.
+#[test]
+fn gui_line_drag_paints_a_band_of_the_set_width() {
+    let mut h = harness("subduction-initiation.toml", SMALL);
+    h.run_steps(2);
+    let before = h.state().frame().clone();
+    h.get_by_label("line").click();
+    h.run_steps(1);
+    h.state_mut().paint.width = Some(0.1);
+    h.state_mut().paint.material = 0;
+    h.run_steps(1);
+    let (rect, view) = (h.state().view_rect(), h.state().view_transform());
+    let screen = |x: f64, z: f64| {
+        let c = rect.center();
+        egui::pos2(
+            c.x + ((x - view.centre[0]) as f32) * view.zoom,
+            c.y - ((z - view.centre[1]) as f32) * view.zoom,
+        )
+    };
+    let (a, b) = (screen(2.5, 0.62), screen(3.2, 0.85));
+    h.hover_at(a);
+    h.run_steps(1);
+    h.drag_at(a);
+    h.run_steps(1);
+    for k in 1..=4 {
+        h.hover_at(a + (b - a) * k as f32 / 4.0);
+        h.run_steps(1);
+    }
+    h.drop_at(b);
+    wait(&mut h, "the edit", |f| f.edits.len() == 1);
+    let after = h.state().frame().clone();
+    let Stroke::Line { from, to, width } = after.edits[0].stroke else {
+        panic!("not a line: {:?}", after.edits[0].stroke)
+    };
+    assert_eq!(width, 0.1);
+    let (dx, dz) = (to[0] - from[0], to[1] - from[1]);
+    let length = dx.hypot(dz);
+    let (tx, tz) = (dx / length, dz / length);
+    let mut farthest = 0.0f64;
+    for (p, i) in after.instances.iter().enumerate() {
+        let (qx, qz) = (i.pos[0] as f64 - from[0], i.pos[1] as f64 - from[1]);
+        let (along, across) = (qx * tx + qz * tz, -qx * tz + qz * tx);
+        if (across.abs() - 0.5 * width).abs() < 1e-5 || along.abs() < 1e-5 || (along - length).abs() < 1e-5 {
+            continue;
+        }
+        let within = (0.0..=length).contains(&along) && across.abs() <= 0.5 * width;
+        let changed = after.particle_materials[p] != before.particle_materials[p];
+        assert_eq!(
+            changed,
+            within && before.particle_materials[p] != 0,
+            "particle {p} at ({along}, {across})"
+        );
+        if changed {
+            farthest = farthest.max(across.abs());
+        }
+    }
+    println!("farthest painted particle {farthest:.4} from the line, width {width}");
+    assert!(
+        farthest <= 0.5 * width && farthest > 0.5 * width - 0.03125,
+        "farthest {farthest}"
+    );
+}
+
 /// Going back past an edit restores the unedited model bit for bit (the
 /// steps after it repeat the unedited run's probes, positions and
 /// materials), and a branch from a snapshot after the edit carries it: it

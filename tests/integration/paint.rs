@@ -135,17 +135,17 @@ fn line_paints_a_band_of_the_stated_width() {
     let (tx, tz) = (angle.cos(), angle.sin());
     let mut inside = 0;
     let mut farthest = 0.0f64;
-    for p in 0..s.len() {
+    for (p, &was) in before.iter().enumerate() {
         let (qx, qz) = (s.x[p] - from[0], s.z[p] - from[1]);
         let (along, across) = (qx * tx + qz * tz, -qx * tz + qz * tx);
         let within = (0.0..=length).contains(&along) && across.abs() <= 0.5 * width;
-        let changed = s.material[p] != before[p];
+        let changed = s.material[p] != was;
         assert_eq!(
             changed,
-            within && before[p] != fault as u16,
+            within && was != fault as u16,
             "particle {p} at ({along}, {across})"
         );
-        assert_eq!(s.material[p] == fault as u16, within || before[p] == fault as u16);
+        assert_eq!(s.material[p] == fault as u16, within || was == fault as u16);
         if within {
             inside += 1;
             farthest = farthest.max(across.abs());
