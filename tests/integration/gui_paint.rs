@@ -331,3 +331,55 @@ fn gui_edit_latency_subduction_128x64() {
         "the edit waited more than a step and a frame"
     );
 }
+
+/// The subduction scene at 64 × 32 with a second weak zone painted at
+/// another angle (a band of the fault material, dipping the other way) and
+/// a block of plate painted into the mantle, three steps on, coloured by
+/// material (the scene's opening field). The image shows the edits in the
+/// window (tests/snapshots/window_subduction_painted.png).
+#[test]
+fn gui_snapshot_painted_subduction() {
+    let rs = egui_kittest::wgpu::create_render_state(
+        egui_kittest::wgpu::default_wgpu_setup(),
+        eframe::egui_wgpu::RendererOptions::PREDICTABLE,
+    );
+    vepic::gui::particles::install(&rs);
+    let mut a = VepicApp::from_scene(
+        load("subduction-initiation.toml", &["mesh.nx=64", "mesh.nz=32"]),
+        Settings::default(),
+        None,
+    )
+    .expect("app");
+    a.status.hide_timings = true;
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1280.0, 800.0))
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(|ui, app: &mut VepicApp| app.show(ui), a);
+    h.run_steps(2);
+    let materials = h.state().frame().materials.clone();
+    let index = |name: &str| materials.iter().position(|m| m.name == name).expect(name);
+    h.state().worker().send(Command::Paint {
+        stroke: Stroke::Line {
+            from: [3.1, 0.7],
+            to: [2.95, 0.8],
+            width: 0.04,
+        },
+        material: index("fault"),
+    });
+    h.state().worker().send(Command::Paint {
+        stroke: Stroke::Rectangle {
+            a: [0.8, 0.4],
+            b: [1.2, 0.55],
+        },
+        material: index("plate"),
+    });
+    wait(&mut h, "the edits", |f| f.edits.len() == 2);
+    steps(&mut h, 3, 3);
+    h.run_steps(3);
+    h.snapshot_options(
+        "window_subduction_painted",
+        &egui_kittest::SnapshotOptions::new()
+            .threshold(2.0)
+            .max_failed_pixels(2000),
+    );
+}
