@@ -246,8 +246,6 @@ impl VepicApp {
         ui.separator();
         out.extend(self.material.ui(ui, frame));
         ui.separator();
-        out.extend(self.paint.ui(ui, frame));
-        ui.separator();
         if frame.temperature.is_some() {
             out.extend(self.thermal.ui(ui, frame));
             ui.separator();
@@ -259,6 +257,8 @@ impl VepicApp {
         out.extend(self.record.ui(ui, frame));
         ui.separator();
         out.extend(self.timeline.ui(ui, frame));
+        ui.separator();
+        out.extend(self.paint.ui(ui, frame));
         out
     }
 }

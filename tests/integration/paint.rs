@@ -477,3 +477,74 @@ fn a_checkpoint_carries_the_edit() {
     let (a, b) = (model.step().expect("step"), resumed.step().expect("step"));
     assert_eq!(a.probes, b.probes);
 }
+
+/// A `band` entry of a scene file is checked field by field, each problem
+/// named by file, line and field: a width that is not positive, ends that
+/// coincide, an end that is not a pair. A good one loads and owns the
+/// particles within w/2 of its segment.
+#[test]
+fn bad_band_entries_are_refused_at_their_field() {
+    let base = r#"title = "t"
+units = "nondimensional"
+[mesh]
+x = [0.0, 1.0]
+z = [0.0, 1.0]
+nx = 8
+nz = 8
+[materials.a]
+density = 1.0
+viscosity = 1.0
+[materials.b]
+density = 1.0
+viscosity = 2.0
+[[geometry]]
+shape = "everywhere"
+material = "a"
+[boundary]
+left = "free_slip"
+right = "free_slip"
+bottom = "free_slip"
+top = "free_slip"
+[time]
+end = 1.0
+dt_max = 0.1
+"#;
+    let band = |from: &str, to: &str, width: &str| {
+        format!("{base}[[geometry]]\nshape = \"band\"\nmaterial = \"b\"\nfrom = {from}\nto = {to}\nwidth = {width}\n")
+    };
+    let path = std::path::Path::new("bad.toml");
+    for (text, field, needle) in [
+        (
+            band("[0.1, 0.2]", "[0.9, 0.7]", "0.0"),
+            "geometry.1.width",
+            "width = 0.0",
+        ),
+        (
+            band("[0.1, 0.2]", "[0.1, 0.2]", "0.1"),
+            "geometry.1.to",
+            "to = [0.1, 0.2]",
+        ),
+        (band("[0.1]", "[0.9, 0.7]", "0.1"), "geometry.1.from", "from = [0.1]"),
+    ] {
+        match vepic::scene::Scene::from_text(path, &text, &[]) {
+            Err(vepic::Error::Scene { location, message }) => {
+                println!("{location}: {message}");
+                assert_eq!(location.file, path);
+                assert_eq!(location.field.as_deref(), Some(field), "{message}");
+                let line = text.lines().position(|l| l.contains(needle)).expect("needle") + 1;
+                assert_eq!(location.line, Some(line), "{message}");
+            }
+            other => panic!("not refused at {field}: {:?}", other.map(|s| s.title)),
+        }
+    }
+    let text = band("[0.1, 0.2]", "[0.9, 0.7]", "0.1");
+    let scene = vepic::scene::Scene::from_text(path, &text, &[]).expect("a good band");
+    let model = Model::new(scene.spec).expect("model");
+    let s = model.swarm();
+    for p in 0..s.len() {
+        let d = distance_to_segment([s.x[p], s.z[p]], [0.1, 0.2], [0.9, 0.7]);
+        let along = (s.x[p] - 0.1) * 0.8 + (s.z[p] - 0.2) * 0.5;
+        let on_segment = (0.0..=0.89).contains(&along);
+        assert_eq!(s.material[p] == 1, d <= 0.05 && on_segment, "particle {p}");
+    }
+}
