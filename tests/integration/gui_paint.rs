@@ -383,3 +383,49 @@ fn gui_snapshot_painted_subduction() {
             .max_failed_pixels(2000),
     );
 }
+
+/// "Save as scene…" before the first step writes the scene with the edit
+/// as `[[geometry]]`: the model built from it has the painted materials of
+/// the window's model, particle for particle (saved through the panel's
+/// button). After a step (saved through the worker's command) it writes
+/// the scene and a checkpoint beside it that holds the edited materials.
+#[test]
+fn gui_save_as_scene_reproduces_the_edited_model() {
+    let mut h = harness("subduction-initiation.toml", SMALL);
+    h.run_steps(2);
+    let fault = h
+        .state()
+        .frame()
+        .materials
+        .iter()
+        .position(|m| m.name == "fault")
+        .expect("fault");
+    h.state().worker().send(Command::Paint {
+        stroke: Stroke::Brush {
+            path: vec![[2.6, 0.7], [3.0, 0.77]],
+            radius: 0.07,
+        },
+        material: fault,
+    });
+    wait(&mut h, "the edit", |f| f.edits.len() == 1);
+    let dir = std::env::temp_dir().join(format!("vepic-gui-paint-save-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("edited.toml");
+    h.state_mut().paint.save_path = path.display().to_string();
+    h.run_steps(1);
+    h.get_by_label("Save as scene…").click();
+    wait(&mut h, "the save", |f| f.checkpoint_note.is_some());
+    let painted = h.state().frame().particle_materials.clone();
+    let scene = vepic::scene::Scene::load(&path, &[]).expect("the saved scene");
+    let model = vepic::Model::new(scene.spec).expect("model");
+    assert_eq!(model.swarm().material, painted, "the saved scene's materials");
+
+    steps(&mut h, 1, 1);
+    h.state().worker().send(Command::SaveScene(path.clone()));
+    wait(&mut h, "the second save", |f| {
+        f.message.is_some() || f.checkpoint_note.as_ref().is_some_and(|n| n.contains("step 1"))
+    });
+    assert_eq!(h.state().frame().message, None);
+    let ck = vepic::checkpoint::Checkpoint::read(&path.with_extension("npz")).expect("the checkpoint");
+    assert_eq!(ck.state.swarm.material, h.state().frame().particle_materials);
+}

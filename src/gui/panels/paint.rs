@@ -39,7 +39,7 @@ pub struct PaintPanel {
     pub width: Option<f64>,
     /// The points of the stroke being dragged, in model coordinates.
     dragging: Vec<[f64; 2]>,
-    save_path: String,
+    pub save_path: String,
 }
 
 impl Default for PaintPanel {
