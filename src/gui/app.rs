@@ -8,8 +8,8 @@ use anyhow::Context as _;
 use eframe::egui::{self, Rect};
 
 use super::panels::{
-    ColourPanel, Commands, LessonPanel, MaterialPanel, MessageBar, PushPanel, RecordPanel, RunPanel, ScenePanel,
-    StatusBar, ThermalPanel, TimePanel, TimelinePanel, ViewPanel,
+    ColourPanel, Commands, LessonPanel, MaterialPanel, MessageBar, PaintPanel, PushPanel, RecordPanel, RunPanel,
+    ScenePanel, StatusBar, ThermalPanel, TimePanel, TimelinePanel, ViewPanel,
 };
 use super::plots::ProbePlot;
 use super::settings::Settings;
@@ -39,6 +39,7 @@ pub struct VepicApp {
     pub material: MaterialPanel,
     pub push: PushPanel,
     pub lesson: LessonPanel,
+    pub paint: PaintPanel,
     pub thermal: ThermalPanel,
     pub time: TimePanel,
     pub timeline: TimelinePanel,
@@ -99,6 +100,7 @@ impl VepicApp {
             material: MaterialPanel::default(),
             push: PushPanel::default(),
             lesson: LessonPanel::default(),
+            paint: PaintPanel::default(),
             thermal: ThermalPanel::default(),
             time: TimePanel::default(),
             timeline: TimelinePanel::default(),
@@ -180,6 +182,7 @@ impl VepicApp {
         let f = self.frame.clone();
         self.material.sync(&f);
         self.push.sync(&f);
+        self.paint.sync(&f);
         self.thermal.sync(&f);
         self.time.sync(&f);
         self.colour.sync(&f);
@@ -243,6 +246,7 @@ impl VepicApp {
         egui::CentralPanel::default().show(ui, |ui| {
             commands.extend(self.messages.ui(ui, &frame, self.worker.alive()));
             self.view.view_ui(ui, &frame);
+            commands.extend(self.paint.view_ui(ui, &frame, self.view.rect(), self.view.transform()));
         });
         self.dispatch(commands);
         self.status.frame_ends(t0);
@@ -273,6 +277,8 @@ impl VepicApp {
         out.extend(self.record.ui(ui, frame));
         ui.separator();
         out.extend(self.timeline.ui(ui, frame));
+        ui.separator();
+        out.extend(self.paint.ui(ui, frame));
         out
     }
 }

@@ -41,6 +41,7 @@ mod boundary_terms;
 mod checkpoint;
 mod energy;
 mod push;
+mod paint;
 mod solve;
 mod time_step;
 
@@ -50,6 +51,7 @@ use rayon::prelude::*;
 
 pub use advect::{MAX_ASPECT_RATIO, MIDPOINT_DECAY_LIMIT};
 pub use boundary_terms::LithostaticColumn;
+pub use paint::{PaintReport, Stroke};
 pub use time_step::{COURANT_TOLERANCE, MAX_REDOS};
 
 use crate::boundary::{Boundary, Side, SideCondition};

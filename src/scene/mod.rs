@@ -15,6 +15,7 @@ mod file;
 mod lesson;
 mod locate;
 mod overrides;
+pub mod save;
 mod validate;
 
 use std::path::{Path, PathBuf};

@@ -27,6 +27,7 @@ mod solver {
     mod jaumann;
     mod mixing;
     mod nonlinear_convergence;
+    mod paint;
     mod pressure_guess;
     mod push;
     mod stokes_convergence;
@@ -50,4 +51,5 @@ mod io {
 mod window {
     mod gui;
     mod gui_lessons;
+    mod gui_paint;
 }
