@@ -334,7 +334,7 @@ fn main() -> ExitCode {
             steps,
         }) => {
             if lid_regimes {
-                vepic::stability::run_lid_regimes(quick, steps, &out)
+                vepic::sweep::stability::run_lid_regimes(quick, steps, &out)
             } else {
                 vepic::stability::run_stability(quick, &out)
             }

@@ -490,13 +490,6 @@ pub fn lid_markdown(cells: &[LidCell], quick: bool, steps: u64) -> String {
     md
 }
 
-/// `vepic stability --lid-regimes`: writes lid-regimes.csv and
-/// lid-regimes.md into `out`, the cells run as a sweep on every core
-/// (`crate::sweep::stability`; its cells in `out/sweep/`, so a map stopped
-/// part-way goes on where it stopped).
-pub fn run_lid_regimes(quick: bool, steps: u64, out: &Path) -> anyhow::Result<()> {
-    crate::sweep::stability::run_lid_regimes(quick, steps, out)
-}
 
 /// The lid map's CSV: one row per cell, the header first.
 pub fn lid_csv(cells: &[LidCell]) -> String {
