@@ -43,6 +43,11 @@ use crate::probe::Tracer;
 use crate::stokes::{FactorState, PressureHistory, StokesSolution};
 use crate::swarm::{History, Swarm};
 
+pub mod folder;
+pub mod resume;
+
+pub use folder::{Claim, FolderLock};
+
 /// Version of the layout above (a reader refuses another).
 pub const FORMAT: u32 = 5;
 /// The vepic version that writes (a reader refuses a file of another).
@@ -928,12 +933,18 @@ pub struct CheckpointWriter {
     seconds: f64,
     /// The step of the last checkpoint written.
     last_step: Option<u64>,
+    /// Held until the writer is dropped (the run's end).
+    _lock: FolderLock,
 }
 
 impl CheckpointWriter {
-    /// Checks the folder ([`check_dir`]) before the first step.
-    pub fn create(dir: &Path, every: u64, run: RunInfo, quiet: bool) -> Result<CheckpointWriter> {
+    /// Checks the folder ([`check_dir`]) and claims it for the run
+    /// ([`folder::claim`]: locked, no other run's files where this one
+    /// writes) before the first step.
+    pub fn create(dir: &Path, every: u64, run: RunInfo, claim: Claim) -> Result<CheckpointWriter> {
         check_dir(dir)?;
+        let lock = folder::claim(dir, &run, claim)?;
+        let quiet = claim.quiet;
         Ok(CheckpointWriter {
             dir: dir.to_path_buf(),
             every: every.max(1),
@@ -943,6 +954,7 @@ impl CheckpointWriter {
             last_bytes: 0,
             seconds: 0.0,
             last_step: None,
+            _lock: lock,
         })
     }
 }

@@ -117,3 +117,11 @@ impl Error {
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// A number for a message: as Rust writes it where that is short (`0.5`,
+/// `1200`, `-3`), else in exponent form (`-1.2246467991473532e-18`, not
+/// eighteen zeros after the point).
+pub fn number(v: f64) -> String {
+    let plain = format!("{v}");
+    if plain.len() <= 12 { plain } else { format!("{v:e}") }
+}

@@ -82,7 +82,7 @@ const SHOWN_CHARS: usize = 120;
 
 /// `text` for a message: whole up to [`SHOWN_CHARS`] characters, else its
 /// start, an ellipsis and its length.
-fn cut(text: &str) -> String {
+pub fn cut(text: &str) -> String {
     let n = text.chars().count();
     if n <= SHOWN_CHARS {
         return text.to_string();

@@ -12,10 +12,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use vepic::checkpoint::{Checkpoint, CheckpointWriter, ModelState, RunInfo};
+use vepic::output::console::StdoutFailed;
 use vepic::output::{CsvWriter, StepSink, VtkWriter};
 use vepic::probe::AnalyticError;
 use vepic::scene::Scene;
 use vepic::{Error, Model, StepReport};
+use vepic::{note, say};
 
 /// The default scene of the headless binary (and of the window's binary
 /// where there is no display), shipped inside it.
@@ -159,9 +161,15 @@ struct CheckpointArgs {
         requires = "checkpoint_every"
     )]
     checkpoint_dir: PathBuf,
+    /// Let the run write into a --checkpoint-dir that holds files under the
+    /// names of the steps it writes that are not its own checkpoints
+    /// (another scene's, another --set's): they are deleted first.
+    #[arg(long, requires = "checkpoint_every")]
+    overwrite: bool,
     /// Continue the run of a checkpoint, exactly as the run would have gone
-    /// on; its scene and --until hold unless given again (a --set that
-    /// changes the mesh, the materials, the regions or the particles is refused).
+    /// on; its scene and --until hold unless given again (a --set may change
+    /// only the time control, the solver, the texts, the view and the
+    /// profiles: docs/outputs.md).
     #[arg(long, value_name = "FILE")]
     resume: Option<PathBuf>,
 }
@@ -204,44 +212,6 @@ struct RecordArgs {
     /// Also record the mesh's node lines.
     #[arg(long, requires = "record")]
     record_grid: bool,
-}
-
-/// The standard output failed: a closed pipe (`vepic check … | head -1`),
-/// which ends the command quietly with status 0 as `grep` does, or another
-/// write error (a full disk), status 1 with this message.
-#[derive(Debug, thiserror::Error)]
-#[error("cannot write to the standard output: {0}")]
-struct StdoutFailed(std::io::Error);
-
-/// One line to the standard output; a failed write returns [`StdoutFailed`]
-/// from the enclosing function.
-macro_rules! say {
-    ($($arg:tt)*) => {
-        say_line(format_args!($($arg)*))?
-    };
-}
-
-fn say_line(line: std::fmt::Arguments) -> anyhow::Result<()> {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    out.write_fmt(line)
-        .and_then(|()| out.write_all(b"\n"))
-        .map_err(|e| StdoutFailed(e).into())
-}
-
-/// One line to the standard error. A failed write is dropped: there is
-/// nowhere left to report it, and a run's file outputs matter more than
-/// its messages, so it goes on.
-macro_rules! note {
-    ($($arg:tt)*) => {
-        note_line(format_args!($($arg)*))
-    };
-}
-
-fn note_line(line: std::fmt::Arguments) {
-    use std::io::Write;
-    let mut err = std::io::stderr().lock();
-    let _ = err.write_fmt(line).and_then(|()| err.write_all(b"\n"));
 }
 
 /// Set by SIGINT/SIGTERM/SIGHUP: the run loop stops after the current step.
@@ -463,6 +433,7 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
     let (scene, resume, overrides) = match (&args.checkpoint.resume, &args.scene) {
         (Some(file), _) => {
             let start = std::time::Instant::now();
+            vepic::checkpoint::resume::check_overrides(file, &args.set)?;
             let ck = Checkpoint::read(file)?;
             let read_s = start.elapsed().as_secs_f64();
             let scene = resumed_scene(file, &ck, &args.set)?;
@@ -522,11 +493,21 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
                 overrides,
                 until,
             };
+            let mut written = outputs.clone();
+            if let Some(dir) = &args.vtk.vtk {
+                written.push(("--vtk", dir));
+            }
+            let claim = vepic::checkpoint::Claim {
+                start_step: resume.as_ref().map_or(0, |(state, _)| state.step_count),
+                overwrite: args.checkpoint.overwrite,
+                outputs: &written,
+                quiet: args.quiet,
+            };
             Some(CheckpointWriter::create(
                 &args.checkpoint.checkpoint_dir,
                 every,
                 run,
-                args.quiet,
+                claim,
             )?)
         }
         None => None,

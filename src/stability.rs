@@ -9,7 +9,6 @@
 //! other failure, with its message). Stable cells report the max relative
 //! error of the scene's first analytic probe.
 
-use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
@@ -243,7 +242,7 @@ pub fn run_stability(quick: bool, out: &Path) -> anyhow::Result<()> {
     }
     std::fs::write(out.join("stability.csv"), &csv)?;
     std::fs::write(out.join("stability.md"), &md)?;
-    std::io::stdout().write_all(md.as_bytes())?;
+    crate::output::console::say_text(&md)?;
     Ok(())
 }
 
@@ -495,9 +494,15 @@ pub fn run_lid_regimes(quick: bool, steps: u64, out: &Path) -> anyhow::Result<()
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let start = std::time::Instant::now();
     let cells = lid_map(quick, steps, |c| {
-        eprintln!(
+        crate::note!(
             "τ_yield = {}, μ = {}: {} {} after {} steps (t = {:.4e}), {:.1} s",
-            c.cohesion, c.shear_modulus, c.status, c.regime, c.steps, c.time, c.wall_s
+            c.cohesion,
+            c.shear_modulus,
+            c.status,
+            c.regime,
+            c.steps,
+            c.time,
+            c.wall_s
         );
     });
     let total = start.elapsed().as_secs_f64();
@@ -527,6 +532,6 @@ pub fn run_lid_regimes(quick: bool, steps: u64, out: &Path) -> anyhow::Result<()
     md.push_str(&format!("\n{} cells in {total:.0} s.\n", cells.len()));
     std::fs::write(out.join("lid-regimes.csv"), &csv)?;
     std::fs::write(out.join("lid-regimes.md"), &md)?;
-    std::io::stdout().write_all(md.as_bytes())?;
+    crate::output::console::say_text(&md)?;
     Ok(())
 }

@@ -534,10 +534,16 @@ pub fn describe(spec: Option<&ThermalSpec>, materials: &[crate::material::Materi
     )];
     v.push(match t.buoyancy {
         Buoyancy::Rayleigh { rayleigh, reference } => {
-            format!("thermal buoyancy Ra (T − T₀) against gravity, Ra = {rayleigh:e}, T₀ = {reference}")
+            format!(
+                "thermal buoyancy Ra (T − T₀) against gravity, Ra = {rayleigh:e}, T₀ = {}",
+                crate::error::number(reference)
+            )
         }
         Buoyancy::Expansivity { alpha, reference } => {
-            format!("thermal buoyancy ρ = ρ₀ (1 − α (T − T₀)) (eq. 28), α = {alpha:e}, T₀ = {reference}")
+            format!(
+                "thermal buoyancy ρ = ρ₀ (1 − α (T − T₀)) (eq. 28), α = {alpha:e}, T₀ = {}",
+                crate::error::number(reference)
+            )
         }
     });
     for m in materials {

@@ -8,7 +8,6 @@
 //! column counts) over the measured dense-factorisation flop rate. Measured
 //! time is reported as a multiple of that floor.
 
-use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
@@ -213,9 +212,9 @@ pub fn run_bench(
         None => Scene::from_text(Path::new("scenes/compression-viscous.toml"), COMPRESSION, &[])?,
     };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    eprintln!("measuring memory bandwidth and dense flop rate …");
+    crate::note!("measuring memory bandwidth and dense flop rate …");
     let rates = machine_rates();
-    eprintln!(
+    crate::note!(
         "  copy bandwidth {:.2} GB/s, dense Cholesky {:.2} GFLOP/s",
         rates.0 / 1e9,
         rates.1 / 1e9
@@ -228,7 +227,7 @@ pub fn run_bench(
     let mut rows = Vec::new();
     for &n in resolutions {
         let (warmup, steps) = step_counts(quick, n);
-        eprintln!("timing {n} × {n} ({warmup} warm-up and {steps} timed steps) …");
+        crate::note!("timing {n} × {n} ({warmup} warm-up and {steps} timed steps) …");
         rows.push(time_resolution(&scene, n, per_cell, warmup, steps, rates)?);
     }
     let mut csv = format!(
@@ -319,7 +318,7 @@ pub fn run_bench(
     std::fs::write(out.join("bench.csv"), &csv)
         .with_context(|| format!("writing {}", out.join("bench.csv").display()))?;
     std::fs::write(out.join("bench.md"), &md).with_context(|| format!("writing {}", out.join("bench.md").display()))?;
-    std::io::stdout().write_all(md.as_bytes())?;
+    crate::output::console::say_text(&md)?;
     Ok(())
 }
 
@@ -390,11 +389,11 @@ pub fn run_sweep(quick: bool, out: &Path, only: Option<&[String]>, exe: Option<&
         }
         scenes.retain(|s| only.iter().any(|n| n == s.name));
     }
-    eprintln!("measuring memory bandwidth and dense flop rate …");
+    crate::note!("measuring memory bandwidth and dense flop rate …");
     let rates = machine_rates();
     let t = Instant::now();
     sweep_and_report(&scenes, quick, out, exe, rates)?;
-    eprintln!("sweep done in {:.1} s", t.elapsed().as_secs_f64());
+    crate::note!("sweep done in {:.1} s", t.elapsed().as_secs_f64());
     Ok(())
 }
 
@@ -434,7 +433,7 @@ pub fn sweep_and_report(
                 .with_context(|| format!("plotting {}", s.name))?;
         }
     }
-    std::io::stdout().write_all(md.as_bytes())?;
+    crate::output::console::say_text(&md)?;
     Ok(runs)
 }
 

@@ -626,7 +626,7 @@ pub fn run_child(scene: &str, overrides: &[String]) -> anyhow::Result<()> {
     let mut r = run_case(s, overrides);
     r.peak_rss_bytes = proc_status_bytes("VmHWM:");
     r.baseline_rss_bytes = baseline;
-    println!("{}", r.to_wire());
+    crate::say!("{}", r.to_wire());
     Ok(())
 }
 
@@ -725,20 +725,26 @@ pub fn sweep(scenes: &[BenchScene], quick: bool, exe: Option<&Path>) -> anyhow::
         let cases = s.cases(quick);
         for (k, c) in cases.iter().enumerate() {
             let label = s.sweeps[c.sweep].label;
-            eprint!("{} [{}/{}] {label} = {} … ", s.name, k + 1, cases.len(), c.value);
+            crate::output::console::note_text(format_args!(
+                "{} [{}/{}] {label} = {} … ",
+                s.name,
+                k + 1,
+                cases.len(),
+                c.value
+            ));
             let result = match exe {
                 Some(exe) => run_case_in_child(exe, c)?,
                 None => run_case(s, &c.overrides),
             };
             if result.status == "ok" {
-                eprintln!(
+                crate::note!(
                     "error {:.3e}, {:.2} ms/step, {:.2} s",
                     result.error,
                     1e3 * result.times.total,
                     result.time_to_solution_s
                 );
             } else {
-                eprintln!("{}: {}", result.status, result.message);
+                crate::note!("{}: {}", result.status, result.message);
             }
             runs.push(Run {
                 scene: s.name,

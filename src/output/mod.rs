@@ -27,6 +27,7 @@
 //! created.
 
 pub mod check;
+pub mod console;
 pub mod csv;
 pub mod profiles;
 pub mod rows;

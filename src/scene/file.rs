@@ -149,14 +149,17 @@ impl<'de> Deserialize<'de> for ThermalSideFile {
                 f.write_str("a fixed temperature (a number), \"insulating\" or \"periodic\"")
             }
             fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<ThermalSideFile, E> {
-                if v.is_finite() {
+                if v.is_finite() && v.abs() <= super::MAX_MAGNITUDE {
                     Ok(ThermalSideFile::Fixed(v))
                 } else {
-                    Err(E::custom(format!("a fixed temperature must be finite, got {v}")))
+                    Err(E::custom(format!(
+                        "a fixed temperature must be finite and at most {:e} in magnitude, got {v:e}",
+                        super::MAX_MAGNITUDE
+                    )))
                 }
             }
             fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<ThermalSideFile, E> {
-                Ok(ThermalSideFile::Fixed(v as f64))
+                self.visit_f64(v as f64)
             }
             fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<ThermalSideFile, E> {
                 match s {

@@ -110,6 +110,14 @@ impl Scene {
     }
 }
 
+/// The largest magnitude a scene's temperatures, heating and the scales
+/// derived from them (buoyancy, velocity, the energy equation's rates) may
+/// reach: √(f64::MAX) ≈ 1.3e154 rounded down, so that the product of two
+/// of them, as the solve and the energy equation form (a velocity that
+/// buoyancy makes proportional to T times a temperature gradient), stays a
+/// finite double.
+pub const MAX_MAGNITUDE: f64 = 1e150;
+
 /// The largest scene file read, in bytes. Scenes are a few kB of TOML;
 /// the limit keeps `vepic check /dev/zero` (or a large file named by
 /// mistake) from reading until memory runs out.

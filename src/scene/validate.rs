@@ -75,6 +75,9 @@ impl Validator<'_> {
         };
         let initial_topography = self.initial_topography(&f.boundary.top, &mesh)?;
         let lowest_viscosity = self.viscosity_laws(&f.materials, &mut materials, thermal.as_ref(), &mesh)?;
+        if let (Some(file), Some(spec)) = (&f.temperature, &thermal) {
+            self.thermal_scales(file, spec, &mesh, &materials, gravity, lowest_viscosity, time.end)?;
+        }
         let stokes = stokes(&f.solver);
         let nonlinear = self.nonlinear(&f.solver, &materials, lowest_viscosity)?;
         let analytic = match &f.analytic {
@@ -547,7 +550,12 @@ impl Validator<'_> {
             if !v.is_finite() {
                 return Err(self.err(
                     field,
-                    format!("`{text}` is {v} at x = {x}: the initial topography must be finite along the whole top"),
+                    format!(
+                        "`{}` is {} at x = {}: the initial topography must be finite along the whole top",
+                        crate::expression::cut(text),
+                        crate::error::number(v),
+                        crate::error::number(x)
+                    ),
                 ));
             }
             h.push(v);

@@ -7,6 +7,7 @@ use crate::analytic::{
 };
 use crate::boundary::{Boundary, SideCondition};
 use crate::error::Result;
+use crate::error::number;
 use crate::geometry::material_at;
 use crate::geometry::{Region, Shape};
 use crate::material::Material;
@@ -393,8 +394,11 @@ impl Validator<'_> {
                     return Err(self.err(
                         "temperature.initial",
                         format!(
-                            "the conduction solution starts from a temperature uniform in x and at most quadratic in depth (\"1\" for half-space cooling); this one is {v} at (x, z) = ({}, {}) where that form gives {fit}",
-                            mesh.xs[i], mesh.zs[j]
+                            "the conduction solution starts from a temperature uniform in x and at most quadratic in depth (\"1\" for half-space cooling); this one is {} at (x, z) = ({}, {}) where that form gives {}",
+                            number(v),
+                            number(mesh.xs[i]),
+                            number(mesh.zs[j]),
+                            number(fit)
                         ),
                     ));
                 }
@@ -475,7 +479,10 @@ impl Validator<'_> {
                 return Err(self.err(
                     "boundary.top.topography",
                     format!(
-                        "the topography_relaxation solution starts from amplitude · cos(2π(x − crest)/wavelength) ({amplitude}, {wavelength}, {crest}); the initial topography is {h} at x = {x} where that gives {cosine}"
+                        "the topography_relaxation solution starts from amplitude · cos(2π(x − crest)/wavelength) ({amplitude}, {wavelength}, {crest}); the initial topography is {} at x = {} where that gives {}",
+                        number(h),
+                        number(x),
+                        number(cosine)
                     ),
                 ));
             }

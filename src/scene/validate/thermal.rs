@@ -14,6 +14,9 @@ use crate::probe::{Probe, Quantity};
 use crate::thermal::{Buoyancy, ThermalSide, ThermalSpec, ViscosityLaw};
 
 use super::Validator;
+use crate::error::number;
+use crate::expression::cut;
+use crate::scene::MAX_MAGNITUDE;
 use crate::scene::file::{MaterialFile, SteadyFile, TemperatureFile, ThermalSideFile, ViscosityLawFile};
 
 /// The default diffusion number: half the explicit limit ([`crate::thermal`]).
@@ -40,20 +43,31 @@ impl Validator<'_> {
             for i in 0..=mesh.nx {
                 let (x, z) = (mesh.xs[i], mesh.zs[j]);
                 let v = formula.eval(&[x, z]);
-                if !v.is_finite() {
+                if !(v.is_finite() && v.abs() <= MAX_MAGNITUDE) {
                     return Err(self.err(
                         "temperature.initial",
-                        format!("`{}` is {v} at (x, z) = ({x}, {z}): the initial temperature must be finite everywhere in the box", t.initial),
+                        format!(
+                            "`{}` is {} at (x, z) = ({}, {}): the initial temperature must be finite and at most {MAX_MAGNITUDE:e} in magnitude everywhere in the box",
+                            cut(&t.initial),
+                            number(v),
+                            number(x),
+                            number(z)
+                        ),
                     ));
                 }
                 initial.push(v);
             }
         }
-        if !t.heating.is_finite() {
-            return Err(self.err("temperature.heating", format!("must be finite, got {}", t.heating)));
-        }
-        if !t.reference.is_finite() {
-            return Err(self.err("temperature.reference", format!("must be finite, got {}", t.reference)));
+        for (field, v) in [
+            ("temperature.heating", t.heating),
+            ("temperature.reference", t.reference),
+        ] {
+            if !(v.is_finite() && v.abs() <= MAX_MAGNITUDE) {
+                return Err(self.err(
+                    field,
+                    format!("must be finite and at most {MAX_MAGNITUDE:e} in magnitude, got {v:e}"),
+                ));
+            }
         }
         let buoyancy = match (t.rayleigh, t.expansivity) {
             (Some(ra), None) => {
@@ -218,6 +232,112 @@ impl Validator<'_> {
             lowest = lowest.min(min);
         }
         Ok(lowest)
+    }
+
+    /// The scales of the energy equation and the buoyancy over the scene's
+    /// temperatures (the initial field's range, the fixed sides and T₀),
+    /// each at most [`MAX_MAGNITUDE`]: the diffusion rate `κ max(1, ΔT)/h²`
+    /// (h the smallest spacing), the buoyancy `B = Ra |T − T₀|max |g|` (or
+    /// `ρ_max α |T − T₀|max |g|`), the Stokes velocity it drives,
+    /// `U = B L²/η_min` (L the box's longer side, η_min the lowest
+    /// viscosity), and its advection rate `U ΔT/h`. The diffusion step
+    /// `d h²/κ` must be a normal double, and with `time.end` reach it in
+    /// at most 2⁵³ steps (the largest step count a checkpoint holds).
+    pub(super) fn thermal_scales(
+        &self,
+        t: &TemperatureFile,
+        spec: &ThermalSpec,
+        mesh: &Mesh,
+        materials: &[Material],
+        gravity: [f64; 2],
+        lowest_viscosity: f64,
+        end: Option<f64>,
+    ) -> Result<()> {
+        let (mut lo, mut hi) = spec
+            .initial
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        for s in &spec.sides {
+            if let ThermalSide::Fixed(v) = *s {
+                (lo, hi) = (lo.min(v), hi.max(v));
+            }
+        }
+        let spread = hi - lo;
+        let h = mesh.min_spacing();
+        let kappa = spec.diffusivity;
+        let too_large = |v: f64| !(v.is_finite() && v <= MAX_MAGNITUDE);
+        if kappa > 0.0 {
+            let rate = kappa * spread.max(1.0) / (h * h);
+            if too_large(rate) {
+                return Err(self.err(
+                    "temperature.diffusivity",
+                    format!(
+                        "κ = {kappa:e} over the smallest spacing h = {h:e} gives a diffusion rate κ max(1, ΔT)/h² = {rate:e} \
+                         (ΔT = {spread:e}), beyond {MAX_MAGNITUDE:e}: the energy equation overflows"
+                    ),
+                ));
+            }
+            let dt = spec.diffusion_number * h * h / kappa;
+            let field = if t.diffusion_number.is_some() {
+                "temperature.diffusion_number"
+            } else {
+                "temperature.diffusivity"
+            };
+            if !dt.is_normal() {
+                return Err(self.err(
+                    field,
+                    format!(
+                        "the diffusion step d h²/κ = {dt:e} (d = {:e}, h = {h:e}, κ = {kappa:e}) is below the smallest normal double: time cannot advance",
+                        spec.diffusion_number
+                    ),
+                ));
+            }
+            if let Some(end) = end
+                && end / dt > crate::checkpoint::MAX_STEP as f64
+            {
+                return Err(self.err(
+                    field,
+                    format!(
+                        "the diffusion step d h²/κ = {dt:e} reaches time.end = {end:e} only after {:.1e} steps, more than 2⁵³",
+                        end / dt
+                    ),
+                ));
+            }
+        }
+        let reference = spec.buoyancy.reference();
+        let excess = (hi - reference).abs().max((lo - reference).abs());
+        let g = gravity[0].hypot(gravity[1]);
+        let (field, factor) = match spec.buoyancy {
+            Buoyancy::Rayleigh { rayleigh, .. } => ("temperature.rayleigh", rayleigh),
+            Buoyancy::Expansivity { alpha, .. } => (
+                "temperature.expansivity",
+                alpha * materials.iter().map(|m| m.density).fold(0.0, f64::max),
+            ),
+        };
+        let eta = materials.iter().map(|m| m.viscosity).fold(lowest_viscosity, f64::min);
+        let length = mesh.width().max(mesh.height());
+        let buoyancy = factor * excess * g;
+        let velocity = buoyancy * length * length / eta;
+        let advection = velocity * spread / h;
+        for (what, v) in [
+            ("the buoyancy", buoyancy),
+            ("the velocity it drives, B L²/η_min,", velocity),
+            ("its advection rate U ΔT/h", advection),
+        ] {
+            if too_large(v) {
+                return Err(self.err(
+                    field,
+                    format!(
+                        "over the scene's temperatures ({} to {}, T₀ = {}) {what} is {v:e}, beyond {MAX_MAGNITUDE:e}: the solve overflows \
+                         (|g| = {g:e}, L = {length:e}, η_min = {eta:e}, h = {h:e})",
+                        number(lo),
+                        number(hi),
+                        number(reference)
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The steady-state stop: named probes, each one of the scene's; the
