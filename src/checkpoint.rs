@@ -837,6 +837,24 @@ fn validate(meta: &Meta, s: &ModelState) -> std::result::Result<(), String> {
             ));
         }
     }
+    // Local coordinates lie in the reference square [−1, 1]² (with the
+    // same rounding slack); an integration weight is a part of its
+    // element's area, so never negative and never more than the box's.
+    for (name, col) in [("particles/xi", &w.xi), ("particles/eta", &w.eta)] {
+        if let Some(k) = col.iter().position(|v| v.abs() > 1.0 + 1e-6) {
+            return Err(format!(
+                "`{name}`: particle {k} at local coordinate {} lies outside its element's [−1, 1]",
+                col[k]
+            ));
+        }
+    }
+    let area = (s.xs[s.xs.len() - 1] - s.xs[0]) * (s.zs[s.zs.len() - 1] - s.zs[0]);
+    if let Some(k) = w.weight.iter().position(|&v| !(0.0..=area * (1.0 + 1e-6)).contains(&v)) {
+        return Err(format!(
+            "`particles/weight`: particle {k} has weight {}, outside [0, {area}] (the box's area)",
+            w.weight[k]
+        ));
+    }
     Ok(())
 }
 

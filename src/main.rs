@@ -520,7 +520,10 @@ fn run(args: &RunArgs) -> anyhow::Result<()> {
         vtk,
         checkpoints,
     };
-    run_scene(scene, args.steps, until, outputs, args.quiet, resume.map(|(s, _)| s))
+    let resume = resume
+        .zip(args.checkpoint.resume.as_deref())
+        .map(|((s, _), file)| (s, file));
+    run_scene(scene, args.steps, until, outputs, args.quiet, resume)
 }
 
 /// Refuses a resume whose checkpoint lies in `--checkpoint-dir` under the
@@ -863,7 +866,7 @@ fn run_scene(
     until: Option<f64>,
     outputs: Outputs,
     quiet: bool,
-    resume: Option<ModelState>,
+    resume: Option<(ModelState, &Path)>,
 ) -> anyhow::Result<()> {
     let Outputs {
         csv,
@@ -904,23 +907,29 @@ fn run_scene(
         .into());
     }
     let mut model = Model::new(spec).with_context(|| format!("setting up {}", scene.path.display()))?;
-    if let Some(state) = resume {
+    if let Some((state, file)) = resume {
         model
             .restore_state(state)
-            .with_context(|| format!("resuming {}", scene.path.display()))?;
+            .with_context(|| format!("resuming {} (of {})", file.display(), scene.path.display()))?;
         if let Some(n) = steps.filter(|&n| model.step_count() >= n) {
-            return Err(Error::Parameter(format!(
-                "--steps {n}: the checkpoint is at step {} already, so there is nothing to run (with --resume, --steps counts the whole run's steps)",
-                model.step_count()
-            ))
+            return Err(Error::Output {
+                path: file.to_path_buf(),
+                message: format!(
+                    "--steps {n}: the checkpoint is at step {} already, so there is nothing to run (with --resume, --steps counts the whole run's steps)",
+                    model.step_count()
+                ),
+            }
             .into());
         }
         if model.finished() {
-            return Err(Error::Parameter(format!(
-                "the checkpoint (step {}, t = {:.6e}) is at the run's end already (time.end or --until), so there is nothing to run: give a later --until",
-                model.step_count(),
-                model.time()
-            ))
+            return Err(Error::Output {
+                path: file.to_path_buf(),
+                message: format!(
+                    "the checkpoint (step {}, t = {:.6e}) is at the run's end already (time.end or --until), so there is nothing to run: give a later --until",
+                    model.step_count(),
+                    model.time()
+                ),
+            }
             .into());
         }
     }

@@ -39,7 +39,8 @@ pub struct Claim<'a> {
     /// The run's other output files (`--csv`, …, each with its flag), none
     /// of which may be named like a checkpoint in the folder.
     pub outputs: &'a [(&'a str, &'a Path)],
-    /// No note of deleted files.
+    /// No summary of the checkpoints written (the note of files deleted by
+    /// `overwrite` is printed all the same).
     pub quiet: bool,
 }
 
@@ -107,15 +108,12 @@ pub fn claim(dir: &Path, run: &RunInfo, c: Claim) -> Result<FolderLock> {
             source,
         })?;
     }
-    if !c.quiet {
-        let _ = writeln!(
-            std::io::stderr(),
-            "vepic: --overwrite: deleted {} file{} of another run from {}",
-            foreign.len(),
-            if foreign.len() == 1 { "" } else { "s" },
-            dir.display()
-        );
-    }
+    crate::note!(
+        "vepic: --overwrite: deleted {} file{} of another run from {}",
+        foreign.len(),
+        if foreign.len() == 1 { "" } else { "s" },
+        dir.display()
+    );
     Ok(lock)
 }
 
@@ -181,8 +179,7 @@ fn lock(dir: &Path) -> Result<FolderLock> {
         }
         Err(std::fs::TryLockError::Error(e)) if e.kind() == std::io::ErrorKind::Unsupported => {
             // A file system without locks: the run goes on unguarded.
-            let _ = writeln!(
-                std::io::stderr(),
+            crate::note!(
                 "warning: {}: this file system cannot lock the folder, so another run could write there too",
                 dir.display()
             );

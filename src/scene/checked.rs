@@ -9,6 +9,7 @@ use std::marker::PhantomData;
 
 use serde::Deserialize;
 
+use super::MAX_MAGNITUDE;
 use crate::colour::ColourField;
 
 use crate::probe::Quantity;
@@ -69,7 +70,20 @@ named! {
     Expansivity = "the thermal expansivity";
 }
 
-/// A value that must be positive and finite (η, ξ, μ, K, C, Δt, …); `N` names it.
+/// The smallest positive value a [`Positive`] or [`NonNegative`] field
+/// takes, 1/[`MAX_MAGNITUDE`]: with it, the ratio of two of them (η/μ, a
+/// relaxation time) and their product stay normal doubles.
+pub const MIN_MAGNITUDE: f64 = 1.0 / MAX_MAGNITUDE;
+
+/// The message of a value outside [`MIN_MAGNITUDE`, `MAX_MAGNITUDE`].
+fn out_of_range(name: &str, v: f64) -> String {
+    format!(
+        "{name} must lie between {MIN_MAGNITUDE:e} and {MAX_MAGNITUDE:e} (so that products and ratios of two such values stay normal doubles), got {v:e}"
+    )
+}
+
+/// A value that must be positive and finite (η, ξ, μ, K, C, Δt, …), within
+/// [[`MIN_MAGNITUDE`], [`MAX_MAGNITUDE`]]; `N` names it.
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(try_from = "f64", bound = "N: Named")]
 pub struct Positive<N>(f64, PhantomData<N>);
@@ -87,10 +101,12 @@ impl<N> Positive<N> {
 impl<N: Named> TryFrom<f64> for Positive<N> {
     type Error = String;
     fn try_from(v: f64) -> std::result::Result<Self, String> {
-        if v.is_finite() && v > 0.0 {
-            Ok(Positive::new(v))
-        } else {
+        if !(v.is_finite() && v > 0.0) {
             Err(format!("{} must be positive and finite, got {v}", N::NAME))
+        } else if !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
+            Err(out_of_range(N::NAME, v))
+        } else {
+            Ok(Positive::new(v))
         }
     }
 }
@@ -119,10 +135,12 @@ impl<N> Default for NonNegative<N> {
 impl<N: Named> TryFrom<f64> for NonNegative<N> {
     type Error = String;
     fn try_from(v: f64) -> std::result::Result<Self, String> {
-        if v.is_finite() && v >= 0.0 {
-            Ok(NonNegative(v, PhantomData))
-        } else {
+        if !(v.is_finite() && v >= 0.0) {
             Err(format!("{} must be zero or positive and finite, got {v}", N::NAME))
+        } else if v != 0.0 && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
+            Err(out_of_range(N::NAME, v))
+        } else {
+            Ok(NonNegative(v, PhantomData))
         }
     }
 }
@@ -143,6 +161,8 @@ impl TryFrom<Exact<2>> for Interval {
     fn try_from(Exact(r): Exact<2>) -> std::result::Result<Self, String> {
         if let Some(v) = r.iter().find(|v| !v.is_finite()) {
             Err(format!("must be finite, got {v}"))
+        } else if let Some(v) = r.iter().find(|v| v.abs() > MAX_MAGNITUDE) {
+            Err(format!("must be at most {MAX_MAGNITUDE:e} in magnitude, got {v:e}"))
         } else if r[1] > r[0] {
             Ok(Interval(r))
         } else {

@@ -5,6 +5,7 @@
 
 mod bench;
 mod checkpoint;
+mod checkpoint_folder;
 mod cli;
 mod common;
 mod compression;
@@ -18,6 +19,7 @@ mod gui;
 mod jaumann;
 mod lid_map;
 mod mixing;
+mod mutation;
 mod nonlinear;
 mod plasticity;
 mod pressure_guess;
@@ -26,6 +28,7 @@ mod rayleigh_taylor;
 #[cfg(feature = "rerun")]
 mod record;
 mod scene_errors;
+mod scene_limits;
 mod stokes_convergence;
 mod thermal;
 mod time_step;

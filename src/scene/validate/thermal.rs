@@ -47,7 +47,7 @@ impl Validator<'_> {
                     return Err(self.err(
                         "temperature.initial",
                         format!(
-                            "`{}` is {} at (x, z) = ({}, {}): the initial temperature must be finite and at most {MAX_MAGNITUDE:e} in magnitude everywhere in the box",
+                            "`{}` is {} at (x, z) = ({}, {}): the initial temperature must be finite everywhere in the box (and at most {MAX_MAGNITUDE:e} in magnitude)",
                             cut(&t.initial),
                             number(v),
                             number(x),
