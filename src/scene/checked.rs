@@ -18,16 +18,22 @@ use crate::rheology::HistoryScheme;
 /// What a quantity is called in its error message.
 pub trait Named {
     const NAME: &'static str;
+    /// Whether its value lies within [[`MIN_MAGNITUDE`], [`MAX_MAGNITUDE`]]:
+    /// the quantities of the model, which the solve multiplies and divides;
+    /// not the stopping thresholds (a tolerance or a rate of 1e-300 asks
+    /// for a loop or a run that never stops early).
+    const BOUNDED: bool = true;
 }
 
 macro_rules! named {
-    ($($(#[$doc:meta])* $marker:ident = $name:literal;)*) => {
+    ($($(#[$doc:meta])* $marker:ident = $name:literal $(($unbounded:ident))?;)*) => {
         $(
             $(#[$doc])*
             #[derive(Debug, Clone, Copy, PartialEq)]
             pub struct $marker;
             impl Named for $marker {
                 const NAME: &'static str = $name;
+                $(const BOUNDED: bool = { let _ = stringify!($unbounded); false };)?
             }
         )*
     };
@@ -57,9 +63,9 @@ named! {
     /// The penalty λ of the pressure iteration.
     Penalty = "the penalty";
     /// A convergence tolerance.
-    Tolerance = "the tolerance";
+    Tolerance = "the tolerance" (unbounded);
     /// The steady-state stop's largest relative change per unit model time.
-    SteadyRate = "time.steady.rate";
+    SteadyRate = "time.steady.rate" (unbounded);
     /// The lower bound on effective viscosities at yield.
     ViscosityFloor = "the viscosity floor";
     /// κ, the thermal diffusivity.
@@ -83,7 +89,7 @@ fn out_of_range(name: &str, v: f64) -> String {
 }
 
 /// A value that must be positive and finite (η, ξ, μ, K, C, Δt, …), within
-/// [[`MIN_MAGNITUDE`], [`MAX_MAGNITUDE`]]; `N` names it.
+/// [[`MIN_MAGNITUDE`], [`MAX_MAGNITUDE`]] where [`Named::BOUNDED`]; `N` names it.
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(try_from = "f64", bound = "N: Named")]
 pub struct Positive<N>(f64, PhantomData<N>);
@@ -103,7 +109,7 @@ impl<N: Named> TryFrom<f64> for Positive<N> {
     fn try_from(v: f64) -> std::result::Result<Self, String> {
         if !(v.is_finite() && v > 0.0) {
             Err(format!("{} must be positive and finite, got {v}", N::NAME))
-        } else if !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
+        } else if N::BOUNDED && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
             Err(out_of_range(N::NAME, v))
         } else {
             Ok(Positive::new(v))
@@ -137,7 +143,7 @@ impl<N: Named> TryFrom<f64> for NonNegative<N> {
     fn try_from(v: f64) -> std::result::Result<Self, String> {
         if !(v.is_finite() && v >= 0.0) {
             Err(format!("{} must be zero or positive and finite, got {v}", N::NAME))
-        } else if v != 0.0 && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
+        } else if N::BOUNDED && v != 0.0 && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
             Err(out_of_range(N::NAME, v))
         } else {
             Ok(NonNegative(v, PhantomData))

@@ -76,7 +76,7 @@ impl Validator<'_> {
         let initial_topography = self.initial_topography(&f.boundary.top, &mesh)?;
         let lowest_viscosity = self.viscosity_laws(&f.materials, &mut materials, thermal.as_ref(), &mesh)?;
         if let (Some(file), Some(spec)) = (&f.temperature, &thermal) {
-            self.thermal_scales(file, spec, &mesh, &materials, gravity, lowest_viscosity, time.end)?;
+            self.thermal_scales(file, spec, &mesh, &materials, lowest_viscosity, (gravity, time.end))?;
         }
         let stokes = stokes(&f.solver);
         let nonlinear = self.nonlinear(&f.solver, &materials, lowest_viscosity)?;
@@ -173,21 +173,32 @@ impl Validator<'_> {
         )
     }
 
-    /// `v` at `field` is positive and finite (a value inside a tagged table).
+    /// `v` at `field` is positive and finite, at most
+    /// [`MAX_MAGNITUDE`](crate::scene::MAX_MAGNITUDE) (a value inside a tagged table).
     fn positive(&self, field: &str, v: f64, what: &str) -> Result<f64> {
-        if v.is_finite() && v > 0.0 {
-            Ok(v)
-        } else {
+        if !(v.is_finite() && v > 0.0) {
             Err(self.err(field, format!("{what} must be positive and finite, got {v}")))
+        } else {
+            self.finite(field, v)
         }
     }
 
-    /// `v` at `field` is finite (a value inside a tagged table).
+    /// `v` at `field` is finite, at most
+    /// [`MAX_MAGNITUDE`](crate::scene::MAX_MAGNITUDE) in magnitude (a value
+    /// inside a tagged table), so that products of two stay finite.
     fn finite(&self, field: &str, v: f64) -> Result<f64> {
-        if v.is_finite() {
-            Ok(v)
-        } else {
+        if !v.is_finite() {
             Err(self.err(field, format!("must be finite, got {v}")))
+        } else if v.abs() > crate::scene::MAX_MAGNITUDE {
+            Err(self.err(
+                field,
+                format!(
+                    "must be at most {:e} in magnitude, got {v:e}",
+                    crate::scene::MAX_MAGNITUDE
+                ),
+            ))
+        } else {
+            Ok(v)
         }
     }
 

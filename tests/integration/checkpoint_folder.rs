@@ -280,7 +280,8 @@ fn checkpoint_local_coordinates_and_weights_are_validated() {
     let dir = tmp("local");
     ok(run_into("stress-buildup.toml", 2, &dir, &[]));
     let good = vepic::checkpoint::Checkpoint::read(&dir.join(file_name(2))).unwrap();
-    let cases: [(&str, fn(&mut vepic::checkpoint::Checkpoint)); 4] = [
+    type Change = fn(&mut vepic::checkpoint::Checkpoint);
+    let cases: [(&str, Change); 4] = [
         ("particles/xi", |c| c.state.swarm.xi[7] = -1e308),
         ("particles/eta", |c| c.state.swarm.eta[3] = 1.5),
         ("particles/weight", |c| c.state.swarm.weight[5] = 1e20),

@@ -508,7 +508,13 @@ fn a_full_disk_leaves_whole_rows_and_one_message() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("cannot write") && !err.contains("ZipWriter"), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert_eq!(std::fs::read_dir(&ck).unwrap().count(), 0);
+    // Nothing but the folder's lock (`vepic::checkpoint::folder`).
+    let left: Vec<_> = std::fs::read_dir(&ck)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n != vepic::checkpoint::folder::LOCK_NAME)
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 /// Messages stay readable: an integer beyond a scene's range is named as

@@ -523,7 +523,9 @@ fn mutate_checkpoint(
             // The array's header: its shape changed.
             if let Some(d) = npy_data(&e[k].1) {
                 let header = String::from_utf8_lossy(&e[k].1[10..d]).into_owned();
-                let changed = header.replacen("(", *rng.pick(&["(1", "(99999999999", "(0, ", "(-"]), 1);
+                let shapes: [&str; 4] = ["(1", "(99999999999", "(0, ", "(-"];
+                let to = shapes[rng.below(shapes.len())];
+                let changed = header.replacen("(", to, 1);
                 let mut bytes = e[k].1[..8].to_vec();
                 bytes.extend_from_slice(&(changed.len() as u16).to_le_bytes());
                 bytes.extend_from_slice(changed.as_bytes());

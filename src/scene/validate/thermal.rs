@@ -243,15 +243,15 @@ impl Validator<'_> {
     /// viscosity), and its advection rate `U ΔT/h`. The diffusion step
     /// `d h²/κ` must be a normal double, and with `time.end` reach it in
     /// at most 2⁵³ steps (the largest step count a checkpoint holds).
+    /// `gravity` and `end` are the scene's `physics.gravity` and `time.end`.
     pub(super) fn thermal_scales(
         &self,
         t: &TemperatureFile,
         spec: &ThermalSpec,
         mesh: &Mesh,
         materials: &[Material],
-        gravity: [f64; 2],
         lowest_viscosity: f64,
-        end: Option<f64>,
+        (gravity, end): ([f64; 2], Option<f64>),
     ) -> Result<()> {
         let (mut lo, mut hi) = spec
             .initial
