@@ -180,7 +180,7 @@ impl TryFrom<Exact<2>> for Interval {
     }
 }
 
-/// A pair of finite numbers (the gravity vector `(g_x, g_z)`).
+/// A pair of finite numbers, at most [`MAX_MAGNITUDE`] (the gravity vector `(g_x, g_z)`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
 #[serde(try_from = "Exact<2>")]
 pub struct FinitePair([f64; 2]);
@@ -196,7 +196,10 @@ impl TryFrom<Exact<2>> for FinitePair {
     fn try_from(Exact(r): Exact<2>) -> std::result::Result<Self, String> {
         match r.iter().find(|v| !v.is_finite()) {
             Some(v) => Err(format!("must be finite, got {v}")),
-            None => Ok(FinitePair(r)),
+            None => match r.iter().find(|v| v.abs() > MAX_MAGNITUDE) {
+                Some(v) => Err(format!("must be at most {MAX_MAGNITUDE:e} in magnitude, got {v:e}")),
+                None => Ok(FinitePair(r)),
+            },
         }
     }
 }

@@ -77,7 +77,8 @@ fn check_refuses_what_the_first_step_cannot_do() {
 }
 
 /// A positive quantity outside [1e-150, 1e150] (a viscosity of f64::MAX,
-/// a shear modulus of the smallest subnormal, a box to 1e308), which
+/// a shear modulus of the smallest subnormal, a box to 1e308, a gravity
+/// of 1e308), which
 /// `check` accepted and whose first step failed (the velocity system "not
 /// positive definite"), is refused by its field at its line.
 #[test]
@@ -102,6 +103,11 @@ fn check_refuses_positive_quantities_beyond_a_product_of_two() {
         "materials.body.shear_modulus",
     );
     file("rayleigh-taylor.toml", "mesh.x=[0.0, 1e308]", "mesh.x");
+    file(
+        "subduction-initiation.toml",
+        "physics.gravity=[1e308, -1.0]",
+        "physics.gravity",
+    );
     let out = check("compression-viscous.toml", &["materials.sample.viscosity=1e25"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }
