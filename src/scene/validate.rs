@@ -202,6 +202,16 @@ impl Validator<'_> {
         }
     }
 
+    /// A wall's velocity at `field`: finite, of any size (the step's
+    /// speed is taken with `hypot`, which does not overflow where vx² would).
+    fn wall_velocity(&self, field: &str, v: f64) -> Result<f64> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be finite, got {v}")))
+        }
+    }
+
     /// `r` at `field` is an increasing pair of finite numbers (inside a tagged table).
     fn range(&self, field: &str, r: [f64; 2]) -> Result<[f64; 2]> {
         self.finite(field, r[0])?;
@@ -589,8 +599,8 @@ impl Validator<'_> {
             }
             SideFile::Periodic => SideCondition::Periodic,
             SideFile::Velocity { vx, vz, until } => SideCondition::Velocity {
-                vx: self.finite(&format!("{field}.vx"), *vx)?,
-                vz: self.finite(&format!("{field}.vz"), *vz)?,
+                vx: self.wall_velocity(&format!("{field}.vx"), *vx)?,
+                vz: self.wall_velocity(&format!("{field}.vz"), *vz)?,
                 until: self.until(field, *until)?,
             },
             SideFile::MovingWall { vx, vz, until } => self.moving_wall(field, side, [*vx, *vz], *until)?,
@@ -679,7 +689,7 @@ impl Validator<'_> {
             ));
         };
         Ok(SideCondition::MovingWall {
-            normal_velocity: self.finite(&format!("{field}.{key}"), v)?,
+            normal_velocity: self.wall_velocity(&format!("{field}.{key}"), v)?,
             until: self.until(field, until)?,
         })
     }
