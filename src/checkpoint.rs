@@ -43,6 +43,11 @@ use crate::probe::Tracer;
 use crate::stokes::{FactorState, PressureHistory, StokesSolution};
 use crate::swarm::{History, Swarm};
 
+pub mod folder;
+pub mod resume;
+
+pub use folder::{Claim, FolderLock};
+
 /// Version of the layout above (a reader refuses another).
 pub const FORMAT: u32 = 5;
 /// The vepic version that writes (a reader refuses a file of another).
@@ -832,6 +837,24 @@ fn validate(meta: &Meta, s: &ModelState) -> std::result::Result<(), String> {
             ));
         }
     }
+    // Local coordinates lie in the reference square [−1, 1]² (with the
+    // same rounding slack); an integration weight is a part of its
+    // element's area, so never negative and never more than the box's.
+    for (name, col) in [("particles/xi", &w.xi), ("particles/eta", &w.eta)] {
+        if let Some(k) = col.iter().position(|v| v.abs() > 1.0 + 1e-6) {
+            return Err(format!(
+                "`{name}`: particle {k} at local coordinate {} lies outside its element's [−1, 1]",
+                col[k]
+            ));
+        }
+    }
+    let area = (s.xs[s.xs.len() - 1] - s.xs[0]) * (s.zs[s.zs.len() - 1] - s.zs[0]);
+    if let Some(k) = w.weight.iter().position(|&v| !(0.0..=area * (1.0 + 1e-6)).contains(&v)) {
+        return Err(format!(
+            "`particles/weight`: particle {k} has weight {}, outside [0, {area}] (the box's area)",
+            w.weight[k]
+        ));
+    }
     Ok(())
 }
 
@@ -928,12 +951,18 @@ pub struct CheckpointWriter {
     seconds: f64,
     /// The step of the last checkpoint written.
     last_step: Option<u64>,
+    /// Held until the writer is dropped (the run's end).
+    _lock: FolderLock,
 }
 
 impl CheckpointWriter {
-    /// Checks the folder ([`check_dir`]) before the first step.
-    pub fn create(dir: &Path, every: u64, run: RunInfo, quiet: bool) -> Result<CheckpointWriter> {
+    /// Checks the folder ([`check_dir`]) and claims it for the run
+    /// ([`folder::claim`]: locked, no other run's files where this one
+    /// writes) before the first step.
+    pub fn create(dir: &Path, every: u64, run: RunInfo, claim: Claim) -> Result<CheckpointWriter> {
         check_dir(dir)?;
+        let lock = folder::claim(dir, &run, claim)?;
+        let quiet = claim.quiet;
         Ok(CheckpointWriter {
             dir: dir.to_path_buf(),
             every: every.max(1),
@@ -943,6 +972,7 @@ impl CheckpointWriter {
             last_bytes: 0,
             seconds: 0.0,
             last_step: None,
+            _lock: lock,
         })
     }
 }

@@ -9,7 +9,6 @@
 //! other failure, with its message). Stable cells report the max relative
 //! error of the scene's first analytic probe.
 
-use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
@@ -243,7 +242,7 @@ pub fn run_stability(quick: bool, out: &Path) -> anyhow::Result<()> {
     }
     std::fs::write(out.join("stability.csv"), &csv)?;
     std::fs::write(out.join("stability.md"), &md)?;
-    std::io::stdout().write_all(md.as_bytes())?;
+    crate::output::console::say_text(&md)?;
     Ok(())
 }
 
@@ -489,7 +488,6 @@ pub fn lid_markdown(cells: &[LidCell], quick: bool, steps: u64) -> String {
     }
     md
 }
-
 
 /// The lid map's CSV: one row per cell, the header first.
 pub fn lid_csv(cells: &[LidCell]) -> String {

@@ -9,6 +9,7 @@ use std::marker::PhantomData;
 
 use serde::Deserialize;
 
+use super::MAX_MAGNITUDE;
 use crate::colour::ColourField;
 
 use crate::probe::Quantity;
@@ -17,16 +18,22 @@ use crate::rheology::HistoryScheme;
 /// What a quantity is called in its error message.
 pub trait Named {
     const NAME: &'static str;
+    /// Whether its value lies within [[`MIN_MAGNITUDE`], [`MAX_MAGNITUDE`]]:
+    /// the quantities of the model, which the solve multiplies and divides;
+    /// not the stopping thresholds (a tolerance or a rate of 1e-300 asks
+    /// for a loop or a run that never stops early).
+    const BOUNDED: bool = true;
 }
 
 macro_rules! named {
-    ($($(#[$doc:meta])* $marker:ident = $name:literal;)*) => {
+    ($($(#[$doc:meta])* $marker:ident = $name:literal $(($unbounded:ident))?;)*) => {
         $(
             $(#[$doc])*
             #[derive(Debug, Clone, Copy, PartialEq)]
             pub struct $marker;
             impl Named for $marker {
                 const NAME: &'static str = $name;
+                $(const BOUNDED: bool = { let _ = stringify!($unbounded); false };)?
             }
         )*
     };
@@ -56,9 +63,9 @@ named! {
     /// The penalty λ of the pressure iteration.
     Penalty = "the penalty";
     /// A convergence tolerance.
-    Tolerance = "the tolerance";
+    Tolerance = "the tolerance" (unbounded);
     /// The steady-state stop's largest relative change per unit model time.
-    SteadyRate = "time.steady.rate";
+    SteadyRate = "time.steady.rate" (unbounded);
     /// The lower bound on effective viscosities at yield.
     ViscosityFloor = "the viscosity floor";
     /// κ, the thermal diffusivity.
@@ -69,7 +76,20 @@ named! {
     Expansivity = "the thermal expansivity";
 }
 
-/// A value that must be positive and finite (η, ξ, μ, K, C, Δt, …); `N` names it.
+/// The smallest positive value a [`Positive`] or [`NonNegative`] field
+/// takes, 1/[`MAX_MAGNITUDE`]: with it, the ratio of two of them (η/μ, a
+/// relaxation time) and their product stay normal doubles.
+pub const MIN_MAGNITUDE: f64 = 1.0 / MAX_MAGNITUDE;
+
+/// The message of a value outside [`MIN_MAGNITUDE`, `MAX_MAGNITUDE`].
+fn out_of_range(name: &str, v: f64) -> String {
+    format!(
+        "{name} must lie between {MIN_MAGNITUDE:e} and {MAX_MAGNITUDE:e} (so that products and ratios of two such values stay normal doubles), got {v:e}"
+    )
+}
+
+/// A value that must be positive and finite (η, ξ, μ, K, C, Δt, …), within
+/// [[`MIN_MAGNITUDE`], [`MAX_MAGNITUDE`]] where [`Named::BOUNDED`]; `N` names it.
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(try_from = "f64", bound = "N: Named")]
 pub struct Positive<N>(f64, PhantomData<N>);
@@ -87,10 +107,12 @@ impl<N> Positive<N> {
 impl<N: Named> TryFrom<f64> for Positive<N> {
     type Error = String;
     fn try_from(v: f64) -> std::result::Result<Self, String> {
-        if v.is_finite() && v > 0.0 {
-            Ok(Positive::new(v))
-        } else {
+        if !(v.is_finite() && v > 0.0) {
             Err(format!("{} must be positive and finite, got {v}", N::NAME))
+        } else if N::BOUNDED && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
+            Err(out_of_range(N::NAME, v))
+        } else {
+            Ok(Positive::new(v))
         }
     }
 }
@@ -119,10 +141,12 @@ impl<N> Default for NonNegative<N> {
 impl<N: Named> TryFrom<f64> for NonNegative<N> {
     type Error = String;
     fn try_from(v: f64) -> std::result::Result<Self, String> {
-        if v.is_finite() && v >= 0.0 {
-            Ok(NonNegative(v, PhantomData))
-        } else {
+        if !(v.is_finite() && v >= 0.0) {
             Err(format!("{} must be zero or positive and finite, got {v}", N::NAME))
+        } else if N::BOUNDED && v != 0.0 && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v) {
+            Err(out_of_range(N::NAME, v))
+        } else {
+            Ok(NonNegative(v, PhantomData))
         }
     }
 }
@@ -143,6 +167,8 @@ impl TryFrom<Exact<2>> for Interval {
     fn try_from(Exact(r): Exact<2>) -> std::result::Result<Self, String> {
         if let Some(v) = r.iter().find(|v| !v.is_finite()) {
             Err(format!("must be finite, got {v}"))
+        } else if let Some(v) = r.iter().find(|v| v.abs() > MAX_MAGNITUDE) {
+            Err(format!("must be at most {MAX_MAGNITUDE:e} in magnitude, got {v:e}"))
         } else if r[1] > r[0] {
             Ok(Interval(r))
         } else {
@@ -154,7 +180,7 @@ impl TryFrom<Exact<2>> for Interval {
     }
 }
 
-/// A pair of finite numbers (the gravity vector `(g_x, g_z)`).
+/// A pair of finite numbers, at most [`MAX_MAGNITUDE`] (the gravity vector `(g_x, g_z)`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
 #[serde(try_from = "Exact<2>")]
 pub struct FinitePair([f64; 2]);
@@ -170,7 +196,10 @@ impl TryFrom<Exact<2>> for FinitePair {
     fn try_from(Exact(r): Exact<2>) -> std::result::Result<Self, String> {
         match r.iter().find(|v| !v.is_finite()) {
             Some(v) => Err(format!("must be finite, got {v}")),
-            None => Ok(FinitePair(r)),
+            None => match r.iter().find(|v| v.abs() > MAX_MAGNITUDE) {
+                Some(v) => Err(format!("must be at most {MAX_MAGNITUDE:e} in magnitude, got {v:e}")),
+                None => Ok(FinitePair(r)),
+            },
         }
     }
 }

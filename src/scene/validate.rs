@@ -75,6 +75,9 @@ impl Validator<'_> {
         };
         let initial_topography = self.initial_topography(&f.boundary.top, &mesh)?;
         let lowest_viscosity = self.viscosity_laws(&f.materials, &mut materials, thermal.as_ref(), &mesh)?;
+        if let (Some(file), Some(spec)) = (&f.temperature, &thermal) {
+            self.thermal_scales(file, spec, &mesh, &materials, lowest_viscosity, (gravity, time.end))?;
+        }
         let stokes = stokes(&f.solver);
         let nonlinear = self.nonlinear(&f.solver, &materials, lowest_viscosity)?;
         let analytic = match &f.analytic {
@@ -170,17 +173,38 @@ impl Validator<'_> {
         )
     }
 
-    /// `v` at `field` is positive and finite (a value inside a tagged table).
+    /// `v` at `field` is positive and finite, at most
+    /// [`MAX_MAGNITUDE`](crate::scene::MAX_MAGNITUDE) (a value inside a tagged table).
     fn positive(&self, field: &str, v: f64, what: &str) -> Result<f64> {
-        if v.is_finite() && v > 0.0 {
-            Ok(v)
-        } else {
+        if !(v.is_finite() && v > 0.0) {
             Err(self.err(field, format!("{what} must be positive and finite, got {v}")))
+        } else {
+            self.finite(field, v)
         }
     }
 
-    /// `v` at `field` is finite (a value inside a tagged table).
+    /// `v` at `field` is finite, at most
+    /// [`MAX_MAGNITUDE`](crate::scene::MAX_MAGNITUDE) in magnitude (a value
+    /// inside a tagged table), so that products of two stay finite.
     fn finite(&self, field: &str, v: f64) -> Result<f64> {
+        if !v.is_finite() {
+            Err(self.err(field, format!("must be finite, got {v}")))
+        } else if v.abs() > crate::scene::MAX_MAGNITUDE {
+            Err(self.err(
+                field,
+                format!(
+                    "must be at most {:e} in magnitude, got {v:e}",
+                    crate::scene::MAX_MAGNITUDE
+                ),
+            ))
+        } else {
+            Ok(v)
+        }
+    }
+
+    /// A wall's velocity at `field`: finite, of any size (the step's
+    /// speed is taken with `hypot`, which does not overflow where vx² would).
+    fn wall_velocity(&self, field: &str, v: f64) -> Result<f64> {
         if v.is_finite() {
             Ok(v)
         } else {
@@ -547,7 +571,12 @@ impl Validator<'_> {
             if !v.is_finite() {
                 return Err(self.err(
                     field,
-                    format!("`{text}` is {v} at x = {x}: the initial topography must be finite along the whole top"),
+                    format!(
+                        "`{}` is {} at x = {}: the initial topography must be finite along the whole top",
+                        crate::expression::cut(text),
+                        crate::error::number(v),
+                        crate::error::number(x)
+                    ),
                 ));
             }
             h.push(v);
@@ -570,8 +599,8 @@ impl Validator<'_> {
             }
             SideFile::Periodic => SideCondition::Periodic,
             SideFile::Velocity { vx, vz, until } => SideCondition::Velocity {
-                vx: self.finite(&format!("{field}.vx"), *vx)?,
-                vz: self.finite(&format!("{field}.vz"), *vz)?,
+                vx: self.wall_velocity(&format!("{field}.vx"), *vx)?,
+                vz: self.wall_velocity(&format!("{field}.vz"), *vz)?,
                 until: self.until(field, *until)?,
             },
             SideFile::MovingWall { vx, vz, until } => self.moving_wall(field, side, [*vx, *vz], *until)?,
@@ -660,7 +689,7 @@ impl Validator<'_> {
             ));
         };
         Ok(SideCondition::MovingWall {
-            normal_velocity: self.finite(&format!("{field}.{key}"), v)?,
+            normal_velocity: self.wall_velocity(&format!("{field}.{key}"), v)?,
             until: self.until(field, until)?,
         })
     }

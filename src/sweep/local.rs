@@ -148,7 +148,7 @@ pub fn run_cell(plan: &Plan, cell: &Cell, threads: Option<usize>) -> anyhow::Res
 pub fn run_all(plan: &Plan, pending: &[usize], jobs: usize, cores: usize) -> anyhow::Result<()> {
     let jobs = jobs.clamp(1, pending.len().max(1));
     let threads = (cores / jobs).max(1);
-    eprintln!(
+    crate::note!(
         "running {} cells, {jobs} at a time with {threads} thread{} each",
         pending.len(),
         if threads == 1 { "" } else { "s" }
@@ -166,7 +166,7 @@ pub fn run_all(plan: &Plan, pending: &[usize], jobs: usize, cores: usize) -> any
                     let result = run_cell(plan, cell, Some(threads));
                     let n = done.fetch_add(1, Ordering::SeqCst) + 1;
                     match result {
-                        Ok(r) => eprintln!(
+                        Ok(r) => crate::note!(
                             "[{n}/{}] cell {k} ({}): {} in {:.1} s",
                             pending.len(),
                             plan.spec.label(cell),
@@ -178,7 +178,7 @@ pub fn run_all(plan: &Plan, pending: &[usize], jobs: usize, cores: usize) -> any
                             r.wall_s
                         ),
                         Err(e) => {
-                            eprintln!("[{n}/{}] {e:#}", pending.len());
+                            crate::note!("[{n}/{}] {e:#}", pending.len());
                             let mut first = first_error.lock().unwrap_or_else(|p| p.into_inner());
                             first.get_or_insert(e);
                         }

@@ -153,7 +153,7 @@ pub fn execute(args: &SweepArgs) -> anyhow::Result<Option<(Plan, merge::Merged)>
     let pending = plan.unfinished();
     let done = plan.cells.len() - pending.len();
     if done > 0 {
-        eprintln!(
+        crate::note!(
             "{} of {} cells finished already in {}; running the other {}",
             done,
             plan.cells.len(),
@@ -189,7 +189,7 @@ pub fn execute(args: &SweepArgs) -> anyhow::Result<Option<(Plan, merge::Merged)>
     let map = merge::map_markdown(&plan, &merged);
     std::fs::write(plan.out.join("map.md"), &map)
         .with_context(|| format!("writing {}", plan.out.join("map.md").display()))?;
-    eprintln!(
+    crate::note!(
         "{} cells ({} run now) in {:.1} s: {} and {}",
         plan.cells.len(),
         pending.len(),

@@ -110,7 +110,7 @@ pub fn run(plan: &Plan, pending: &[usize], options: &Options) -> anyhow::Result<
     let path = plan.out.join("sweep.sbatch");
     super::local::write_atomic(&path, script(plan, pending, options).as_bytes())?;
     let sbatch = std::env::var_os("VEPIC_SBATCH").unwrap_or_else(|| "sbatch".into());
-    eprintln!(
+    crate::note!(
         "submitting {} cells as a Slurm job array ({}); waiting for it to end",
         pending.len(),
         path.display()
@@ -131,13 +131,13 @@ pub fn run(plan: &Plan, pending: &[usize], options: &Options) -> anyhow::Result<
         String::from_utf8_lossy(&output.stderr).trim()
     );
     if !output.status.success() {
-        eprintln!(
+        crate::note!(
             "job {job}: some tasks failed ({}); their output is in {}",
             String::from_utf8_lossy(&output.stderr).trim(),
             plan.out.join("cells").join("slurm-<task>.out").display()
         );
     }
-    eprintln!("job {job} ended after {:.1} s", start.elapsed().as_secs_f64());
+    crate::note!("job {job} ended after {:.1} s", start.elapsed().as_secs_f64());
     Ok(())
 }
 

@@ -38,11 +38,14 @@ mod solver {
 mod io {
     mod bench;
     mod checkpoint;
+    mod checkpoint_folder;
     mod cli;
     mod lesson;
+    mod mutation;
     #[cfg(feature = "rerun")]
     mod record;
     mod scene_errors;
+    mod scene_limits;
     mod sweep;
     mod vtk;
 }
