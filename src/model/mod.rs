@@ -40,8 +40,8 @@ mod advect;
 mod boundary_terms;
 mod checkpoint;
 mod energy;
-mod push;
 mod paint;
+mod push;
 mod solve;
 mod time_step;
 

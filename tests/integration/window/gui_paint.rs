@@ -21,7 +21,7 @@ const SMALL: &[&str] = &["mesh.nx=16", "mesh.nz=16", "particles.per_cell=4"];
 fn harness(name: &str, overrides: &[&str]) -> Harness<'static, VepicApp> {
     let app = VepicApp::from_scene(load(name, overrides), Settings::default(), None).expect("app");
     Harness::builder()
-        .with_size(egui::vec2(1280.0, 1400.0))
+        .with_size(egui::vec2(1280.0, 2000.0))
         .build_ui_state(|ui, app: &mut VepicApp| app.show(ui), app)
 }
 
