@@ -39,10 +39,14 @@
 mod advect;
 mod boundary_terms;
 mod checkpoint;
+mod construction;
 mod energy;
+mod live;
 mod paint;
 mod push;
+mod report;
 mod solve;
+mod spec;
 mod time_step;
 
 use std::time::Instant;
@@ -52,11 +56,14 @@ use rayon::prelude::*;
 pub use advect::{MAX_ASPECT_RATIO, MIDPOINT_DECAY_LIMIT};
 pub use boundary_terms::LithostaticColumn;
 pub use paint::{PaintReport, Stroke};
+pub use report::StepReport;
+pub use spec::{
+    IntegrationPoints, MaterialChange, ModelSpec, NusseltBalance, ParticleSettings, SteadyStop, TimeControl,
+};
 pub use time_step::{COURANT_TOLERANCE, MAX_REDOS};
 
-use crate::boundary::{Boundary, Side, SideCondition};
+use crate::boundary::{Boundary, Side};
 use crate::error::{Error, Phase, Result};
-use crate::geometry::{Region, material_at};
 use crate::history::update_history;
 use crate::material::Material;
 use crate::mesh::Mesh;
@@ -65,255 +72,11 @@ use crate::plasticity::Plasticity;
 use crate::probe::{Probe, Profile, ProfileValues, Tracer};
 use crate::rheology::{ElasticSettings, MaterialTable, Terms};
 use crate::stokes::{
-    ElementCoefficients, PressureHistory, SolverWork, StokesSettings, StokesSolution, StokesSolver, StokesStats,
-    VelocityConstraints,
+    ElementCoefficients, PressureHistory, StokesSolution, StokesSolver, StokesStats, VelocityConstraints,
 };
-use crate::swarm::{Population, PopulationReport, Swarm};
-use crate::thermal::{Thermal, ThermalSpec};
+use crate::swarm::Swarm;
+use crate::thermal::Thermal;
 use crate::timing::{Stage, StageTimes};
-
-/// Time control.
-#[derive(Clone, Debug)]
-pub struct TimeControl {
-    /// Courant number: `dt ≤ courant · h_min / |v|_max`.
-    pub courant: f64,
-    /// Upper bound on the step (the user's cap).
-    pub dt_max: Option<f64>,
-    /// End of the run in model time.
-    pub end: Option<f64>,
-    /// Free-surface stabilisation θ ∈ [0, 1] (0: off); see
-    /// [`crate::stokes::ElementCoefficients::surface_stiffness`].
-    pub stabilization: f64,
-    /// Stop at steady state ([`SteadyStop`]): when the chosen probes have
-    /// all changed by less than a rate per unit time over a window of
-    /// steps, and the top and bottom Nusselt numbers agree where the scene
-    /// asks for it.
-    pub steady: Option<SteadyStop>,
-}
-
-/// The steady-state stop ([`TimeControl::steady`]).
-///
-/// A probe `v` is calm over the step from its last reading when its change
-/// per unit of model time is under the rate,
-///
-/// ```text
-///   |v_n − v_{n−1}| ≤ rate · |v_n| · (t_n − t_{n−1})
-/// ```
-///
-/// (`t` the probes' output times, module docs): the change per step alone
-/// shrinks with the step, so a run of short steps would pass it while the
-/// state still drifts at a finite rate.
-///
-/// Where the scene asks for it, the top and bottom Nusselt numbers must
-/// also agree. The energy equation (eq. 30) integrated over a box with
-/// insulating, impermeable sides gives
-///
-/// ```text
-///   d/dt ∫T dV = q_bottom − q_top + ∫ T ∇·u dV,
-/// ```
-///
-/// (`∫ u·∇T = ∮ T u·n − ∫ T ∇·u`, and `u·n = 0` on the walls), so at a
-/// steady state the fluxes agree only as far as the last term vanishes. The
-/// Q1–P0 flow is divergence-free only on average over each element, so that
-/// term is a discretisation error: measured, the fluxes agree to 1e-9 in
-/// the isoviscous Blankenbach 1a at 64², but differ by 25 % in case 2a (a
-/// viscosity contrast of 1000) at 16², at a steady state where ⟨T⟩ is
-/// constant to 1e-10. The agreement is therefore a check that the mesh
-/// resolves the heat balance, asked for per scene
-/// ([`SteadyStop::nusselt`]), not part of the test for steadiness.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SteadyStop {
-    /// Indices into [`ModelSpec::probes`] of the probes watched.
-    pub probes: Vec<usize>,
-    /// Largest relative change per unit model time,
-    /// `|v_n − v_{n−1}| / (|v_n| (t_n − t_{n−1}))`.
-    pub rate: f64,
-    /// Consecutive steps every watched probe must stay under it.
-    pub window: usize,
-    /// The top–bottom Nusselt agreement, where the scene asks for it.
-    pub nusselt: Option<NusseltBalance>,
-}
-
-/// The top and bottom Nusselt probes of a steady-state stop ([`SteadyStop`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct NusseltBalance {
-    /// Index into [`ModelSpec::probes`] of the top's Nusselt number.
-    pub top: usize,
-    /// Index of the bottom's.
-    pub bottom: usize,
-    /// Largest relative difference `|Nu_top − Nu_bottom| / |Nu_top|`.
-    pub tolerance: f64,
-}
-
-/// Particle layout and population limits.
-#[derive(Clone, Copy, Debug)]
-pub struct ParticleSettings {
-    pub population: Population,
-    /// Random displacement of the initial regular layout, in sub-cells (0 = regular).
-    pub jitter: f64,
-    pub seed: u64,
-}
-
-/// Everything needed to build a [`Model`].
-#[derive(Clone, Debug)]
-pub struct ModelSpec {
-    pub mesh: Mesh,
-    pub materials: Vec<Material>,
-    pub regions: Vec<Region>,
-    pub boundary: Boundary,
-    pub gravity: [f64; 2],
-    pub particles: ParticleSettings,
-    pub time: TimeControl,
-    pub stokes: StokesSettings,
-    pub probes: Vec<Probe>,
-    /// Quantities sampled along lines or the surface each step.
-    pub profiles: Vec<Profile>,
-    /// Elastic time control, when some material has a shear or bulk modulus.
-    pub elastic: Option<ElasticSettings>,
-    /// The Picard loop, used only when some material can yield.
-    pub nonlinear: NonlinearSettings,
-    /// Temperature and its equation (None: no temperature is modelled).
-    pub thermal: Option<ThermalSpec>,
-    /// A free-surface top's initial displacement at each top node (None: flat).
-    pub initial_topography: Option<Vec<f64>>,
-}
-
-/// Where the element integrals are taken (paper eq. 19).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum IntegrationPoints {
-    /// Lagrangian particles, advected with the flow, carrying material and history.
-    Particles,
-    /// Fixed 2 × 2 Gauss points in every element: where the particles would
-    /// carry nothing (one material, no history, no yield, fixed walls: open
-    /// or periodic sides and a free surface lose nothing either) they
-    /// are not advected, and a constant viscosity gives a constant matrix.
-    Gauss,
-}
-
-impl IntegrationPoints {
-    /// Gauss points where nothing is carried ([`IntegrationPoints::Gauss`]).
-    pub fn for_scene(materials: &[Material], boundary: &Boundary) -> Self {
-        let terms = Terms::from_materials(materials);
-        let carried = materials.len() > 1 || terms.elastic || terms.bulk_elastic || terms.plastic;
-        if !carried && !boundary.moves() {
-            IntegrationPoints::Gauss
-        } else {
-            IntegrationPoints::Particles
-        }
-    }
-
-    /// One line for `vepic check` and the run log.
-    pub fn describe(self) -> &'static str {
-        match self {
-            IntegrationPoints::Particles => "Lagrangian particles as integration points (eq. 19), advected by RK2",
-            IntegrationPoints::Gauss => {
-                "fixed 2 × 2 Gauss points (one material, no history, no yield: nothing for particles to carry)"
-            }
-        }
-    }
-}
-
-/// A change to one material on the running model ([`Model::change_material`]);
-/// `None` leaves a parameter as it is.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct MaterialChange {
-    pub viscosity: Option<f64>,
-    pub shear_modulus: Option<f64>,
-    pub cohesion: Option<f64>,
-}
-
-/// What one step did.
-#[derive(Clone, Debug, Default)]
-pub struct StepReport {
-    /// Number of this step (1 for the first).
-    pub step: u64,
-    /// Model time at which the solution (and the probes) hold.
-    pub time: f64,
-    /// Step taken after the solve.
-    pub dt: f64,
-    pub stokes: StokesStats,
-    /// The step's factorisations and conjugate-gradient iterations, over
-    /// all its solves (speed estimate, nonlinear iterations, redos).
-    pub linear: SolverWork,
-    pub population: PopulationReport,
-    pub times: StageTimes,
-    /// Probe values at `time`, in the order of [`Model::probes`].
-    pub probes: Vec<f64>,
-    /// Analytic values, where the probe has one.
-    pub analytic: Vec<Option<f64>>,
-    /// The profiles at `time`, in the order of [`Model::profiles`].
-    pub profiles: Vec<ProfileValues>,
-    pub max_speed: f64,
-    pub nonlinear: NonlinearStats,
-    /// Particles whose stored deviatoric stress at the step's end exceeds
-    /// their material's shear modulus, `√J₂ > μ`, counted after population
-    /// control (out of the step's particles): beyond that bound the
-    /// Jaumann-rate model is unstable (a shear along a principal axis
-    /// unloads it, [`crate::rheology::beyond_jaumann_bound`]; a perturbation
-    /// of that shape grows at up to `(√J₂/μ − 1)/dt_e`), so results there
-    /// are outside the model's validity. 0 without elasticity.
-    pub over_jaumann_bound: usize,
-    /// Solves discarded because of the step length (0 when the step is
-    /// chosen after the solve): where the solve needs the step first (free
-    /// surface, stabilisation, elasticity without smoothing), the first step's
-    /// speed-estimating solve, and each solve whose speed gave a Courant
-    /// limit more than [`COURANT_TOLERANCE`] below the step it was made for.
-    pub redone: usize,
-    /// The step over the Courant limit of its solve, `dt / (courant · h_min
-    /// / |v|_max)`, where it exceeds it by more than [`COURANT_TOLERANCE`]
-    /// (None within it): a step the solve needed first whose
-    /// [`MAX_REDOS`] redos did not bring it within the limit, and that could
-    /// not be shortened after its solve (an elastic interval `dt_e = dt`:
-    /// the stress is the stress after it).
-    pub over_courant: Option<f64>,
-}
-
-impl StepReport {
-    /// The step's warnings, as `vepic run` prints them and the window shows
-    /// them: an accepted step whose iteration did not converge
-    /// ([`NonlinearStats::warning`]), a step beyond the Courant limit
-    /// ([`StepReport::over_courant`]), and the Jaumann bound once each time
-    /// the stress crosses it ([`StepReport::jaumann_warning`];
-    /// `previous_over_jaumann_bound` is the last step's count).
-    pub fn warnings(&self, particles: usize, previous_over_jaumann_bound: usize) -> Vec<String> {
-        let mut warnings: Vec<String> = self.nonlinear.warning.iter().cloned().collect();
-        warnings.extend(self.courant_warning());
-        if previous_over_jaumann_bound == 0 {
-            warnings.extend(self.jaumann_warning(particles));
-        }
-        warnings
-    }
-
-    /// The warning for a step taken beyond the Courant limit of its solve
-    /// ([`StepReport::over_courant`]); `None` within it.
-    pub fn courant_warning(&self) -> Option<String> {
-        self.over_courant.map(|ratio| {
-            format!(
-                "the step dt = {:.3e} is {ratio:.2} times the Courant limit of its own solve's speed: after \
-                 {MAX_REDOS} shorter solves the limit still moved, and a step its solve was made for (an \
-                 elastic interval without smoothing, yield with smoothing) cannot be shortened after it, so \
-                 particles may move more than the Courant number of an element in this step (lower \
-                 time.dt_max)",
-                self.dt
-            )
-        })
-    }
-
-    /// The warning for a step whose stored stress lies beyond the Jaumann
-    /// bound in some particles ([`StepReport::over_jaumann_bound`]) out of
-    /// `particles`; `None` where none does.
-    pub fn jaumann_warning(&self, particles: usize) -> Option<String> {
-        (self.over_jaumann_bound > 0).then(|| {
-            format!(
-                "{} of {particles} particles carry a deviatoric stress above their shear modulus (√J₂ > μ, \
-                 an elastic shear strain above 1/2): beyond it the Jaumann-rate model is unstable (a shear \
-                 along a principal axis unloads it) and a perturbation of that shape can grow, at up to \
-                 (√J₂/μ − 1)/dt_e, so results from here on are outside the model's validity",
-                self.over_jaumann_bound
-            )
-        })
-    }
-}
 
 /// The running model.
 pub struct Model {
@@ -387,105 +150,6 @@ pub struct Model {
 }
 
 impl Model {
-    /// Lays out the particles, assigns materials and prepares the solver
-    /// (sparsity pattern and symbolic factorisation, once).
-    pub fn new(spec: ModelSpec) -> Result<Model> {
-        let ModelSpec {
-            mesh,
-            materials,
-            regions,
-            boundary,
-            gravity,
-            particles,
-            time,
-            stokes,
-            probes,
-            profiles,
-            elastic,
-            nonlinear,
-            thermal,
-            initial_topography,
-        } = spec;
-        let terms = Terms::from_materials(&materials);
-        let integration = IntegrationPoints::for_scene(&materials, &boundary);
-        let swarm = lay_out_particles(&mesh, &regions, &particles, &terms, integration)?;
-        let thermal = thermal.map(|t| Thermal::new(&mesh, t));
-        let constraints = boundary.constraints(&mesh, 0.0);
-        let mut solver = StokesSolver::new(&mesh, &constraints).map_err(|e| Error::Run {
-            step: 0,
-            time: 0.0,
-            phase: Phase::Assembly,
-            message: e.to_string(),
-        })?;
-        solver.settings = stokes;
-        let pressure_level_free = solver.constant_pressure_is_free(&mesh);
-        let table = MaterialTable::viscous(&materials);
-        let materials_laws = materials.iter().map(|m| m.yield_law.clone()).collect();
-        let hydrostatic = lithostatic_columns(&mesh, &boundary, &regions, &materials, gravity);
-        let tracers = probes
-            .iter()
-            .filter_map(|p| p.site.tracer_start())
-            .map(Tracer::new)
-            .collect();
-        let solution = StokesSolution::zeros(mesh.n_nodes(), mesh.n_elements());
-        let coefficients = ElementCoefficients::zeros(mesh.n_elements());
-        let topography = if boundary.top == SideCondition::FreeSurface {
-            initial_topography.unwrap_or_else(|| vec![0.0; mesh.nx + 1])
-        } else {
-            Vec::new()
-        };
-        Ok(Model {
-            mesh,
-            swarm,
-            materials,
-            boundary,
-            gravity,
-            particles,
-            time_control: time,
-            terms,
-            elastic,
-            nonlinear,
-            probes,
-            profiles,
-            tracers,
-            time: 0.0,
-            step_count: 0,
-            solution,
-            solver,
-            constraints,
-            coefficients,
-            table,
-            last_max_speed: 0.0,
-            plasticity: Plasticity {
-                laws: materials_laws,
-                viscosity_floor: nonlinear.viscosity_floor,
-            },
-            yield_scale: Vec::new(),
-            hydrostatic,
-            stabilization_dt: 0.0,
-            previous_solution: StokesSolution::zeros(0, 0),
-            pressure_history: PressureHistory::default(),
-            pressure_level_free,
-            topography,
-            topography_previous: None,
-            velocity_history: None,
-            stage_times: StageTimes::default(),
-            integration,
-            thermal,
-            particle_viscosity: Vec::new(),
-            steady_steps: 0,
-            steady_last: Vec::new(),
-            steady_last_time: None,
-        }
-        .with_particle_viscosity())
-    }
-
-    fn with_particle_viscosity(mut self) -> Self {
-        self.set_particle_viscosity();
-        self.table = self.material_table(0.0);
-        self
-    }
-
     /// Particle `p`'s viscous `η` (its material's, times its viscosity law
     /// at its temperature and depth where it has one).
     pub fn particle_viscosity(&self, p: usize) -> f64 {
@@ -744,112 +408,6 @@ impl Model {
     }
 
     /// Changes one material's parameters between steps (the window's
-    /// sliders) and keeps the coefficient table and the yield laws
-    /// consistent with them, so the change acts on the next step. Which terms
-    /// exist is decided when the model is built: a shear modulus or a
-    /// cohesion for a material that has none is refused (that needs a new
-    /// model). Values must be finite, the viscosity and modulus positive,
-    /// the cohesion non-negative.
-    pub fn change_material(&mut self, index: usize, change: MaterialChange) -> Result<()> {
-        let bad = |message: String| Err(Error::Parameter(message));
-        let Some(m) = self.materials.get(index) else {
-            return bad(format!(
-                "there is no material {index} ({} in the scene)",
-                self.materials.len()
-            ));
-        };
-        let name = &m.name;
-        if let Some(eta) = change.viscosity
-            && !(eta.is_finite() && eta > 0.0)
-        {
-            return bad(format!("viscosity of `{name}` must be positive and finite, not {eta}"));
-        }
-        if let Some(mu) = change.shear_modulus {
-            if m.shear_modulus.is_none() {
-                return bad(format!("`{name}` has no shear modulus: elasticity needs a new model"));
-            }
-            if !(mu.is_finite() && mu > 0.0) {
-                return bad(format!(
-                    "shear modulus of `{name}` must be positive and finite, not {mu}"
-                ));
-            }
-        }
-        if let Some(c) = change.cohesion {
-            if m.yield_law.is_none() {
-                return bad(format!("`{name}` has no yield law: yield needs a new model"));
-            }
-            if !(c.is_finite() && c >= 0.0) {
-                return bad(format!("cohesion of `{name}` must be non-negative and finite, not {c}"));
-            }
-        }
-        let m = &mut self.materials[index];
-        if let Some(eta) = change.viscosity {
-            m.viscosity = eta;
-        }
-        if let (Some(mu), Some(old)) = (change.shear_modulus, m.shear_modulus.as_mut()) {
-            *old = mu;
-        }
-        if let (Some(c), Some(law)) = (change.cohesion, m.yield_law.as_mut()) {
-            law.cohesion = c;
-        }
-        self.materials_changed();
-        Ok(())
-    }
-
-    /// Changes the elastic observation interval `dt_e` (paper §3) between
-    /// steps; refused in a scene without elasticity.
-    pub fn set_dt_e(&mut self, dt_e: f64) -> Result<()> {
-        let Some(e) = self.elastic.as_mut() else {
-            return Err(Error::Parameter("the scene has no elasticity, so no dt_e".into()));
-        };
-        if !(dt_e.is_finite() && dt_e > 0.0) {
-            return Err(Error::Parameter(format!(
-                "dt_e must be positive and finite, not {dt_e}"
-            )));
-        }
-        e.dt_e = dt_e;
-        self.materials_changed();
-        Ok(())
-    }
-
-    /// Changes the cap on the time step (None: the Courant limit alone).
-    pub fn set_dt_max(&mut self, dt_max: Option<f64>) -> Result<()> {
-        if let Some(dt) = dt_max
-            && !(dt.is_finite() && dt > 0.0)
-        {
-            return Err(Error::Parameter(format!(
-                "dt_max must be positive and finite, not {dt}"
-            )));
-        }
-        self.time_control.dt_max = dt_max;
-        Ok(())
-    }
-
-    /// Changes the Rayleigh number between steps (the window's slider);
-    /// refused where the scene has none.
-    pub fn set_rayleigh(&mut self, ra: f64) -> Result<()> {
-        let Some(t) = self.thermal.as_mut() else {
-            return Err(Error::Parameter(
-                "the scene has no temperature, so no Rayleigh number".into(),
-            ));
-        };
-        t.set_rayleigh(ra).map_err(Error::Parameter)?;
-        self.velocity_history = None;
-        self.pressure_history.clear();
-        Ok(())
-    }
-
-    /// Rebuilds what depends on the materials: the coefficient table (also
-    /// rebuilt every step) and the yield laws.
-    fn materials_changed(&mut self) {
-        self.set_particle_viscosity();
-        self.table = self.material_table(self.table.interval);
-        self.plasticity.laws = self.materials.iter().map(|m| m.yield_law.clone()).collect();
-        // A changed parameter changes the flow at once: no extrapolation across it.
-        self.velocity_history = None;
-        self.pressure_history.clear();
-    }
-
     fn run_error(&self, phase: Phase, message: String) -> Error {
         Error::Run {
             step: self.step_count + 1,
@@ -858,86 +416,6 @@ impl Model {
             message,
         }
     }
-}
-
-/// The initial particle layout (regular, jittered by `particles.jitter`
-/// sub-cells), each particle's material from the geometry (every particle
-/// needs one), the integration weights, the history columns the scene's
-/// terms need and the regions' initial stresses.
-fn lay_out_particles(
-    mesh: &Mesh,
-    regions: &[Region],
-    particles: &ParticleSettings,
-    terms: &Terms,
-    integration: IntegrationPoints,
-) -> Result<Swarm> {
-    let mut swarm = match integration {
-        IntegrationPoints::Particles => {
-            Swarm::regular(mesh, particles.population.target, particles.jitter, particles.seed)
-        }
-        IntegrationPoints::Gauss => Swarm::gauss_points(mesh),
-    };
-    for p in 0..swarm.len() {
-        swarm.material[p] = material_at(regions, swarm.x[p], swarm.z[p]).unwrap_or(u16::MAX);
-    }
-    if let Some(p) = swarm.material.iter().position(|&m| m == u16::MAX) {
-        return Err(Error::Scene {
-            location: crate::error::SceneLocation {
-                file: Default::default(),
-                line: None,
-                column: None,
-                field: Some("geometry".into()),
-            },
-            message: format!(
-                "no geometry region covers the point ({:.4e}, {:.4e}): every particle needs a material (start with shape = \"everywhere\")",
-                swarm.x[p], swarm.z[p]
-            ),
-        });
-    }
-    swarm.compute_weights(mesh);
-    swarm.enable_history(terms.elastic, terms.bulk_elastic, terms.plastic);
-    if terms.elastic {
-        for p in 0..swarm.len() {
-            if let Some(r) = regions.iter().rev().find(|r| r.shape.contains(swarm.x[p], swarm.z[p]))
-                && let Some([txx, txz]) = r.initial_stress
-            {
-                let h = &mut swarm.history;
-                (h.tau_xx[p], h.tau_xz[p]) = (txx, txz);
-            }
-        }
-    }
-    Ok(swarm)
-}
-
-/// The lithostatic reference column of each open-hydrostatic side, from the
-/// initial material column at (just inside) that side, or at `column_x` for
-/// the bottom.
-fn lithostatic_columns(
-    mesh: &Mesh,
-    boundary: &Boundary,
-    regions: &[Region],
-    materials: &[Material],
-    gravity: [f64; 2],
-) -> Vec<(Side, LithostaticColumn)> {
-    let [bx0, bx1] = mesh.x_range();
-    let eps = 1e-9 * mesh.width();
-    [Side::Left, Side::Right, Side::Bottom]
-        .into_iter()
-        .filter_map(|s| match (s, boundary.side(s)) {
-            (Side::Left, SideCondition::OpenHydrostatic { .. }) => Some((s, bx0 + eps)),
-            (Side::Right, SideCondition::OpenHydrostatic { .. }) => Some((s, bx1 - eps)),
-            (Side::Bottom, SideCondition::OpenHydrostatic { column_x }) => {
-                Some((s, column_x.unwrap_or(0.5 * (bx0 + bx1)).clamp(bx0 + eps, bx1 - eps)))
-            }
-            _ => None,
-        })
-        .map(|(s, x)| {
-            (
-                s,
-                LithostaticColumn::new(regions, materials, x, mesh.z_range(), -gravity[1], 64 * mesh.nz),
-            )
-        })
-        .collect()
 }
 
 /// Read access to the model's state; it changes only through [`Model::step`]
