@@ -44,6 +44,8 @@ mod io {
     mod mutation;
     #[cfg(feature = "rerun")]
     mod record;
+    #[cfg(all(feature = "rerun", feature = "gui"))]
+    mod record_edits;
     mod scene_errors;
     mod scene_limits;
     mod sweep;

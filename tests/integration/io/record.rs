@@ -62,7 +62,7 @@ print("blueprints\t%d" % len(list(reader.blueprints())))
 /// A Python with `rerun` 0.36.3: `$VEPIC_PYTHON`, else `python3`, else
 /// `python`. Panics with the install command when there is none, so a
 /// machine without it fails these tests instead of skipping them.
-fn python() -> String {
+pub(super) fn python() -> String {
     let candidates: Vec<String> = match std::env::var("VEPIC_PYTHON") {
         Ok(p) => vec![p],
         Err(_) => vec!["python3".into(), "python".into()],
