@@ -23,11 +23,11 @@ pub struct StepReport {
     pub linear: SolverWork,
     pub population: PopulationReport,
     pub times: StageTimes,
-    /// Probe values at `time`, in the order of [`Model::probes`].
+    /// Probe values at `time`, in the order of [`Model::probes`](super::Model::probes).
     pub probes: Vec<f64>,
     /// Analytic values, where the probe has one.
     pub analytic: Vec<Option<f64>>,
-    /// The profiles at `time`, in the order of [`Model::profiles`].
+    /// The profiles at `time`, in the order of [`Model::profiles`](super::Model::profiles).
     pub profiles: Vec<ProfileValues>,
     pub max_speed: f64,
     pub nonlinear: NonlinearStats,
@@ -43,10 +43,10 @@ pub struct StepReport {
     /// chosen after the solve): where the solve needs the step first (free
     /// surface, stabilisation, elasticity without smoothing), the first step's
     /// speed-estimating solve, and each solve whose speed gave a Courant
-    /// limit more than [`COURANT_TOLERANCE`] below the step it was made for.
+    /// limit more than [`COURANT_TOLERANCE`](super::COURANT_TOLERANCE) below the step it was made for.
     pub redone: usize,
     /// The step over the Courant limit of its solve, `dt / (courant · h_min
-    /// / |v|_max)`, where it exceeds it by more than [`COURANT_TOLERANCE`]
+    /// / |v|_max)`, where it exceeds it by more than [`COURANT_TOLERANCE`](super::COURANT_TOLERANCE)
     /// (None within it): a step the solve needed first whose
     /// [`MAX_REDOS`] redos did not bring it within the limit, and that could
     /// not be shortened after its solve (an elastic interval `dt_e = dt`:

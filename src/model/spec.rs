@@ -94,7 +94,7 @@ pub struct ParticleSettings {
     pub seed: u64,
 }
 
-/// Everything needed to build a [`Model`].
+/// Everything needed to build a [`Model`](super::Model).
 #[derive(Clone, Debug)]
 pub struct ModelSpec {
     pub mesh: Mesh,
@@ -153,7 +153,7 @@ impl IntegrationPoints {
     }
 }
 
-/// A change to one material on the running model ([`Model::change_material`]);
+/// A change to one material on the running model ([`Model::change_material`](super::Model::change_material));
 /// `None` leaves a parameter as it is.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MaterialChange {

@@ -37,7 +37,7 @@ pub enum Command {
     SetDtMax(Option<f64>),
     SetDtE(f64),
     /// The boundary's push: the largest speed a side prescribes, every
-    /// prescribed velocity scaled with it ([`Model::set_push_speed`]),
+    /// prescribed velocity scaled with it ([`Model::set_push_speed`](crate::Model::set_push_speed)),
     /// acting from the next step.
     SetPush(f64),
     /// Run each of these from step 0 as a branch, one after the other, and
@@ -74,7 +74,7 @@ pub enum Command {
     /// Replace the model by a checkpoint's (its scene and state).
     LoadCheckpoint(PathBuf),
     /// Paint `stroke` with material `material` (an index into the scene's
-    /// materials) between steps: an event of the timeline ([`Edit`]).
+    /// materials) between steps: an event of the timeline ([`Edit`](super::Edit)).
     Paint {
         stroke: crate::model::Stroke,
         material: usize,

@@ -82,7 +82,7 @@ pub struct PublishedFrame {
     pub materials: Vec<Material>,
     pub elastic: Option<ElasticSettings>,
     pub dt_max: Option<f64>,
-    /// The boundary's push ([`Model::push_speed`]; None: no side prescribes a velocity).
+    /// The boundary's push ([`Model::push_speed`](crate::Model::push_speed); None: no side prescribes a velocity).
     pub push: Option<f64>,
     /// The experiment run under way (`"De = 0.1"`), where one is.
     pub experiment: Option<String>,
