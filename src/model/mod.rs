@@ -35,6 +35,11 @@
 //!
 //! Each phase adds its wall time to its [`Stage`] ([`crate::timing`]); the
 //! report carries them.
+//!
+//! Here: [`Model`], the step and the read accessors. `spec.rs` what a model
+//! is built from, `construction.rs` [`Model::new`], `report.rs` what a step
+//! did, `live.rs` the parameter changes between steps (`paint.rs`,
+//! `push.rs` the window's edits), `checkpoint.rs` the stored state.
 
 mod advect;
 mod boundary_terms;
