@@ -21,7 +21,7 @@ use vepic::{note, say};
 
 /// The default scene of the headless binary (and of the window's binary
 /// where there is no display), shipped inside it.
-const DEFAULT_SCENE: &str = include_str!("../scenes/compression-viscous.toml");
+const DEFAULT_SCENE: &str = include_str!("../../../scenes/compression-viscous.toml");
 
 #[derive(Parser)]
 #[command(
