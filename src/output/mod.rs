@@ -10,7 +10,7 @@
 //!   and the particles every N-th step and at the last;
 //! - `record::Recorder` (feature `rerun`): `vepic run --record` and the
 //!   window's record button, a Rerun `.rrd` file;
-//! - the CLI's progress bar and probe summary (`src/main.rs`), and any
+//! - the CLI's progress bar and probe summary (`src/bin/vepic/console.rs`), and any
 //!   recorder the window is given (`gui::RecorderFactory`).
 //!
 //! Each is handed the model and the report right after [`Model::step`]
