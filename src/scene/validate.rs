@@ -15,19 +15,19 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::boundary::{Boundary, Side, SideCondition};
 use crate::colour::ColourField;
 use crate::error::{Error, Result};
-use crate::geometry::{Region, Shape};
 use crate::material::{Material, Softening, YieldLaw};
 use crate::mesh::Mesh;
 use crate::model::{ModelSpec, NonlinearSettings, ParticleSettings, TimeControl};
 use crate::nonlinear::NonlinearMethod;
 use crate::rheology::{ElasticSettings, HistoryScheme};
 use crate::stokes::{FactorReuse, StokesSettings};
-use crate::swarm::{Population, Swarm};
+use crate::swarm::Population;
 
 mod analytic;
+mod boundary;
+mod geometry;
 mod probes;
 mod thermal;
 
@@ -36,8 +36,8 @@ use probes::ProbeContext;
 
 use super::checked::{ColourName, Iterations, MethodName, Positive};
 use super::file::{
-    AnalyticFile, BoundaryFile, ElasticityFile, GeometryFile, MaterialFile, ParticlesFile, ProbeFile, SceneFile,
-    SideFile, SolverFile, TimeFile, ViewFile, YieldFile,
+    AnalyticFile, ElasticityFile, MaterialFile, ParticlesFile, ProbeFile, SceneFile, SolverFile, TimeFile, ViewFile,
+    YieldFile,
 };
 use super::locate::{locate, scene_error};
 use super::{available_memory, estimated_memory};
@@ -383,89 +383,6 @@ impl Validator<'_> {
         }))
     }
 
-    /// Boundary: each side's condition, periodic x on both sides or neither
-    /// (and with 2 elements or more), and a determined velocity.
-    fn boundary(&self, b: &BoundaryFile, x_range: [f64; 2], nx: usize) -> Result<Boundary> {
-        let sides = [
-            (Side::Left, &b.left),
-            (Side::Right, &b.right),
-            (Side::Bottom, &b.bottom),
-            (Side::Top, &b.top),
-        ];
-        let mut conds = [SideCondition::FreeSlip; 4];
-        for (k, (side, s)) in sides.iter().enumerate() {
-            let field = format!("boundary.{}", side.name());
-            conds[k] = self.side(&field, *side, s, x_range)?;
-        }
-        let boundary = Boundary {
-            left: conds[0],
-            right: conds[1],
-            bottom: conds[2],
-            top: conds[3],
-        };
-        let per_l = boundary.left == SideCondition::Periodic;
-        let per_r = boundary.right == SideCondition::Periodic;
-        if per_l != per_r {
-            return Err(self.err(
-                if per_l { "boundary.right" } else { "boundary.left" },
-                "periodic x needs both left and right to be \"periodic\"",
-            ));
-        }
-        if boundary.bottom == SideCondition::Periodic || boundary.top == SideCondition::Periodic {
-            return Err(self.err("boundary", "only x can be periodic (left and right)"));
-        }
-        if per_l && nx < 2 {
-            return Err(self.err("mesh.nx", "a periodic mesh needs at least 2 elements in x"));
-        }
-        if let Some(why) = boundary.undetermined_motion() {
-            return Err(self.err("boundary", format!("the velocity is undetermined: {why}")));
-        }
-        Ok(boundary)
-    }
-
-    /// Regions: at least one `[[geometry]]` entry, each a valid shape of a defined material.
-    fn regions(&self, geometry: &[GeometryFile], index: &Index, materials: &[Material]) -> Result<Vec<Region>> {
-        if geometry.is_empty() {
-            return Err(self.err(
-                "geometry",
-                "the scene assigns no material: add at least one [[geometry]] entry",
-            ));
-        }
-        geometry
-            .iter()
-            .enumerate()
-            .map(|(k, g)| self.region(&format!("geometry.{k}"), g, index, materials))
-            .collect()
-    }
-
-    /// The trial swarm: the starting particles, every one of which gets a
-    /// material, and every geometry entry owns some.
-    fn trial_swarm(&self, mesh: &Mesh, regions: &[Region], p: &ParticlesFile) -> Result<Swarm> {
-        let swarm = Swarm::regular(mesh, p.per_cell.get(), p.jitter.get(), p.seed);
-        let mut owned = vec![0usize; regions.len()];
-        for q in 0..swarm.len() {
-            match regions.iter().rposition(|r| r.shape.contains(swarm.x[q], swarm.z[q])) {
-                Some(k) => owned[k] += 1,
-                None => {
-                    return Err(self.err(
-                        "geometry",
-                        format!(
-                            "no geometry entry covers the point ({:.4e}, {:.4e}); start with shape = \"everywhere\" or a layer covering the box",
-                            swarm.x[q], swarm.z[q]
-                        ),
-                    ));
-                }
-            }
-        }
-        if let Some(k) = owned.iter().position(|&c| c == 0) {
-            return Err(self.err(
-                &format!("geometry.{k}"),
-                "this entry assigns its material to no particle (it lies outside the box, is too small for the resolution, or later entries cover it)",
-            ));
-        }
-        Ok(swarm)
-    }
-
     /// Time: warns of a Courant number above 1 and of a Δt_e longer than the run.
     fn time(&mut self, t: &TimeFile, elastic: Option<&ElasticSettings>, e: Option<&ElasticityFile>) -> TimeControl {
         let courant = t.courant.get();
@@ -554,269 +471,6 @@ impl Validator<'_> {
             strict: s.strict_convergence,
             viscosity_floor: s.viscosity_floor.map_or(1e-3 * min_visc, Positive::get),
             method,
-        })
-    }
-
-    /// A free-surface top's initial displacement `h(x)` at each top node,
-    /// from its `topography` formula (finite at every node); None without one.
-    fn initial_topography(&self, top: &SideFile, mesh: &Mesh) -> Result<Option<Vec<f64>>> {
-        let SideFile::FreeSurface { topography: Some(text) } = top else {
-            return Ok(None);
-        };
-        let field = "boundary.top.topography";
-        let formula = crate::expression::Expression::parse(text, &["x"]).map_err(|m| self.err(field, m))?;
-        let mut h = Vec::with_capacity(mesh.nx + 1);
-        for &x in &mesh.xs {
-            let v = formula.eval(&[x]);
-            if !v.is_finite() {
-                return Err(self.err(
-                    field,
-                    format!(
-                        "`{}` is {} at x = {}: the initial topography must be finite along the whole top",
-                        crate::expression::cut(text),
-                        crate::error::number(v),
-                        crate::error::number(x)
-                    ),
-                ));
-            }
-            h.push(v);
-        }
-        Ok(Some(h))
-    }
-
-    /// A boundary side: its condition where that side allows it, with finite velocities.
-    fn side(&self, field: &str, side: Side, s: &SideFile, x_range: [f64; 2]) -> Result<SideCondition> {
-        Ok(match s {
-            SideFile::FreeSlip => SideCondition::FreeSlip,
-            SideFile::NoSlip => SideCondition::NoSlip,
-            SideFile::Open => SideCondition::Open,
-            SideFile::OpenHydrostatic { column_x } => self.open_hydrostatic(field, side, *column_x, x_range)?,
-            SideFile::FreeSurface { .. } => {
-                if side != Side::Top {
-                    return Err(self.err(field, "free_surface is for the top side"));
-                }
-                SideCondition::FreeSurface
-            }
-            SideFile::Periodic => SideCondition::Periodic,
-            SideFile::Velocity { vx, vz, until } => SideCondition::Velocity {
-                vx: self.wall_velocity(&format!("{field}.vx"), *vx)?,
-                vz: self.wall_velocity(&format!("{field}.vz"), *vz)?,
-                until: self.until(field, *until)?,
-            },
-            SideFile::MovingWall { vx, vz, until } => self.moving_wall(field, side, [*vx, *vz], *until)?,
-            SideFile::Flow { gradient, centre } => {
-                for v in gradient.iter().flatten() {
-                    self.finite(&format!("{field}.gradient"), *v)?;
-                }
-                self.finite(&format!("{field}.centre"), centre[0])?;
-                self.finite(&format!("{field}.centre"), centre[1])?;
-                SideCondition::Flow {
-                    gradient: *gradient,
-                    centre: *centre,
-                }
-            }
-        })
-    }
-
-    /// The time a side's motion stops: ≥ 0 when given.
-    fn until(&self, field: &str, until: Option<f64>) -> Result<Option<f64>> {
-        match until {
-            Some(v) if !(v.is_finite() && v >= 0.0) => {
-                Err(self.err(&format!("{field}.until"), format!("must be a time ≥ 0, got {v}")))
-            }
-            u => Ok(u),
-        }
-    }
-
-    /// An open side under the hydrostatic pressure of a column: not the
-    /// top; only the bottom takes a `column_x`, inside the box.
-    fn open_hydrostatic(
-        &self,
-        field: &str,
-        side: Side,
-        column_x: Option<f64>,
-        x_range: [f64; 2],
-    ) -> Result<SideCondition> {
-        if side == Side::Top {
-            return Err(self.err(
-                field,
-                "open_hydrostatic is for the left, right and bottom sides (a top carries no column; use \"open\")",
-            ));
-        }
-        if column_x.is_some() && side != Side::Bottom {
-            return Err(self.err(
-                &format!("{field}.column_x"),
-                "only the bottom takes column_x (a side's column is the one at that side)",
-            ));
-        }
-        if let Some(x) = column_x {
-            let [x0, x1] = x_range;
-            if !(x.is_finite() && x >= x0 && x <= x1) {
-                return Err(self.err(
-                    &format!("{field}.column_x"),
-                    format!("must lie in the box, {x0} ≤ x ≤ {x1}, got {x}"),
-                ));
-            }
-        }
-        Ok(SideCondition::OpenHydrostatic { column_x })
-    }
-
-    /// A wall moving along its normal: the normal velocity only, finite.
-    fn moving_wall(
-        &self,
-        field: &str,
-        side: Side,
-        [vx, vz]: [Option<f64>; 2],
-        until: Option<f64>,
-    ) -> Result<SideCondition> {
-        let (normal, wrong, key) = match side.normal_component() {
-            0 => (vx, vz, "vx"),
-            _ => (vz, vx, "vz"),
-        };
-        if wrong.is_some() {
-            return Err(self.err(
-                field,
-                format!(
-                    "a moving {} wall moves along its normal: give `{key}` only (its tangential velocity is free)",
-                    side.name()
-                ),
-            ));
-        }
-        let Some(v) = normal else {
-            return Err(self.err(
-                field,
-                format!("a moving {} wall needs its normal velocity `{key}`", side.name()),
-            ));
-        };
-        Ok(SideCondition::MovingWall {
-            normal_velocity: self.wall_velocity(&format!("{field}.{key}"), v)?,
-            until: self.until(field, until)?,
-        })
-    }
-
-    /// A geometry entry: a valid shape of a defined material, an initial
-    /// stress only on an elastic material.
-    fn region(&self, base: &str, g: &GeometryFile, index: &Index, materials: &[Material]) -> Result<Region> {
-        let (material, shape) = self.shape(base, g)?;
-        let Some(&m) = index.get(material) else {
-            let known: Vec<&str> = index.keys().map(String::as_str).collect();
-            return Err(self.err(
-                &format!("{base}.material"),
-                format!("unknown material `{material}`; the scene defines: {}", known.join(", ")),
-            ));
-        };
-        let initial_stress = match g.stress() {
-            Some(st) => {
-                self.finite(&format!("{base}.stress"), st[0])?;
-                self.finite(&format!("{base}.stress"), st[1])?;
-                if materials[m as usize].shear_modulus.is_none() {
-                    return Err(self.err(
-                        &format!("{base}.stress"),
-                        format!("material `{material}` has no shear modulus, so it keeps no stress: an initial stress needs an elastic material"),
-                    ));
-                }
-                Some(st)
-            }
-            None => None,
-        };
-        Ok(Region {
-            shape,
-            material: m,
-            initial_stress,
-        })
-    }
-
-    /// A geometry entry's shape: finite coordinates, increasing ranges, a
-    /// positive radius and wavelength, a polygon of 3 vertices or more with an
-    /// area, a band of positive width along a segment of positive length.
-    fn shape<'g>(&self, base: &str, g: &'g GeometryFile) -> Result<(&'g str, Shape)> {
-        Ok(match g {
-            GeometryFile::Everywhere { material, .. } => (material, Shape::Everywhere),
-            GeometryFile::Layer { material, z, .. } => (
-                material,
-                Shape::Layer {
-                    z: self.range(&format!("{base}.z"), *z)?,
-                },
-            ),
-            GeometryFile::Rectangle { material, x, z, .. } => (
-                material,
-                Shape::Rectangle {
-                    x: self.range(&format!("{base}.x"), *x)?,
-                    z: self.range(&format!("{base}.z"), *z)?,
-                },
-            ),
-            GeometryFile::Circle {
-                material,
-                centre,
-                radius,
-                ..
-            } => {
-                self.finite(&format!("{base}.centre"), centre[0])?;
-                self.finite(&format!("{base}.centre"), centre[1])?;
-                (
-                    material,
-                    Shape::Circle {
-                        centre: *centre,
-                        radius: self.positive(&format!("{base}.radius"), *radius, "the radius")?,
-                    },
-                )
-            }
-            GeometryFile::Polygon { material, vertices, .. } => {
-                if vertices.len() < 3 {
-                    return Err(self.err(&format!("{base}.vertices"), "a polygon needs at least 3 vertices"));
-                }
-                for v in vertices {
-                    self.finite(&format!("{base}.vertices"), v[0])?;
-                    self.finite(&format!("{base}.vertices"), v[1])?;
-                }
-                let shape = Shape::Polygon {
-                    vertices: vertices.clone(),
-                };
-                if shape.area().unwrap_or(0.0) <= 0.0 {
-                    return Err(self.err(&format!("{base}.vertices"), "the polygon has zero area"));
-                }
-                (material, shape)
-            }
-            GeometryFile::Band {
-                material,
-                from,
-                to,
-                width,
-                ..
-            } => {
-                for (field, p) in [("from", from), ("to", to)] {
-                    self.finite(&format!("{base}.{field}"), p[0])?;
-                    self.finite(&format!("{base}.{field}"), p[1])?;
-                }
-                if from == to {
-                    return Err(self.err(
-                        &format!("{base}.to"),
-                        "the band's ends coincide: a band needs a segment of positive length",
-                    ));
-                }
-                (
-                    material,
-                    Shape::Band {
-                        from: *from,
-                        to: *to,
-                        width: self.positive(&format!("{base}.width"), *width, "the width")?,
-                    },
-                )
-            }
-            GeometryFile::BelowCosine {
-                material,
-                z0,
-                amplitude,
-                wavelength,
-                ..
-            } => (
-                material,
-                Shape::BelowCosine {
-                    z0: self.finite(&format!("{base}.z0"), *z0)?,
-                    amplitude: self.finite(&format!("{base}.amplitude"), *amplitude)?,
-                    wavelength: self.positive(&format!("{base}.wavelength"), *wavelength, "the wavelength")?,
-                },
-            ),
         })
     }
 }
