@@ -239,29 +239,6 @@ pub(super) const MATRIX: &[Case] = &[
     // factor e^{−700} = 1e-304 is not zero, and enters the mixed elements'
     // share as the particle's memory m, continuously: the runs agree bit
     // for bit (a rule that tested a ≠ 0 gave 1.8e-2 in vx_I).
-    case!("compression-viscoelastic.toml", nearly_fast(Some("background"), 1e-3), COMPRESSION, 10, 0.0, 1e-15),
-    case!("spiegelman.toml", fast(None, 3.156e10), SPIEGELMAN, 1, 0.0, 1e-15),
-    case!("compression-viscoelastic.toml", fast(Some("background"), 1e-3), COMPRESSION, 10, 0.0, 1e-15),
-    case!("plate-flexure.toml", fast(Some("mantle"), 0.2), FLEXURE, 5, 0.0, 1e-15),
-    case!("compression-viscous.toml", first_order(1e-3), COMPRESSION, 2, 1.0e-3, 3.0e-3),
-    case!("compression-compressible.toml", first_order(1e-3), COMPRESSION, 2, 8.0e-4, 2.4e-3),
-    case!("rayleigh-taylor.toml", first_order(5.0), SQUARE_16, 2, 9.4e-4, 2.9e-3),
-    case!("shear-bands.toml", first_order(5e-3), BANDS_TIGHT, 2, 2.1e-2, 6.5e-2),
-    case!("spiegelman.toml", first_order(3.156e10), SPIEGELMAN, 1, 3.2e-5, 9.7e-5),
-    // Over more steps: a history factor of 0 is a viscous law, so the
-    // advection's midpoint velocity is the viscous scene's (with a test for
-    // a shear modulus instead: 4.0e-6, 2.3e-6, 7.6e-3).
-    case!("compression-viscous.toml", fast(None, 1e-3), COMPRESSION, 10, 0.0, 1e-15),
-    case!("compression-compressible.toml", fast(None, 1e-3), COMPRESSION, 10, 0.0, 1e-15),
-    case!("rayleigh-taylor.toml", fast(None, 5.0), SQUARE_16, 5, 0.0, 1e-15),
-    // A relaxation time of dt/700 on the background beside the stiff §4
-    // sample (μ_background = 7e5 MPa at dt_e = dt = 1e-3): its history
-    // factor e^{−700} = 1e-304 is not zero, and the mixed elements' rule
-    // tests "the particle has memory" (a ≠ 0 or b ≠ 0), so the rule of
-    // every mixed element changes (at α = 1e-6 dt the factor underflows
-    // to 0, and nothing changes: the lines above). Measured 1.8e-2 in vx_I
-    // at 32² over 50 steps, as with a yield law that never acts. The bound
-    // is α/dt = 1.4e-3.
     case!("compression-viscoelastic.toml", nearly_fast(Some("background"), 1e-3), STIFF_SAMPLE, 50, 0.0, 1e-15),
 
     // κ = 0 temperature is carried by the flow: a tracer keeps its starting
