@@ -9,12 +9,13 @@
 //! other failure, with its message). Stable cells report the max relative
 //! error of the scene's first analytic probe.
 
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use anyhow::Context;
 
 use crate::error::Error;
-use crate::model::Model;
+use crate::model::{Advance, Model, Stepper};
 use crate::scene::Scene;
 
 /// The schemes compared.
@@ -124,36 +125,32 @@ pub fn run_cell(case: &Case, scheme: usize, deborah: f64, courant: f64) -> Cell 
     let mut bound: f64 = 0.0;
     let mut worst_error: f64 = 0.0;
     let mut peak: f64 = 0.0;
-    while !model.finished() && model.step_count() < case.max_steps {
-        match model.step() {
-            Ok(r) => {
-                if let Some((k, a)) = r.analytic.iter().enumerate().find_map(|(k, a)| a.map(|a| (k, a)))
-                    && r.time >= case.error_after
-                    && a != 0.0
-                {
-                    worst_error = worst_error.max((r.probes[k] - a).abs() / a.abs());
+    let end = Stepper::new(Some(case.max_steps)).run(&mut model, |_, r, _| {
+        if let Some((k, a)) = r.analytic.iter().enumerate().find_map(|(k, a)| a.map(|a| (k, a)))
+            && r.time >= case.error_after
+            && a != 0.0
+        {
+            worst_error = worst_error.max((r.probes[k] - a).abs() / a.abs());
+        }
+        // Each probe with an analytic value against twice its largest
+        // analytic magnitude so far.
+        for (v, a) in r.probes.iter().zip(&r.analytic) {
+            if let Some(a) = a {
+                bound = bound.max(a.abs());
+                peak = peak.max(v.abs());
+                if !v.is_finite() {
+                    peak = f64::INFINITY;
                 }
-                // Each probe with an analytic value against twice its largest
-                // analytic magnitude so far.
-                for (v, a) in r.probes.iter().zip(&r.analytic) {
-                    if let Some(a) = a {
-                        bound = bound.max(a.abs());
-                        peak = peak.max(v.abs());
-                        if !v.is_finite() {
-                            peak = f64::INFINITY;
-                        }
-                    }
-                }
-            }
-            Err(Error::Run { message, .. }) if message.contains("not finite") => {
-                (cell.status, cell.message) = ("unstable", message);
-                break;
-            }
-            Err(e) => {
-                (cell.status, cell.message) = ("error", e.to_string());
-                break;
             }
         }
+        ControlFlow::<()>::Continue(())
+    });
+    match end {
+        Ok(_) => {}
+        Err(Error::Run { message, .. }) if message.contains("not finite") => {
+            (cell.status, cell.message) = ("unstable", message);
+        }
+        Err(e) => (cell.status, cell.message) = ("error", e.to_string()),
     }
     cell.steps = model.step_count();
     if cell.status == "stable" {
@@ -383,31 +380,26 @@ pub fn run_lid_cell(cohesion: f64, shear_modulus: f64, max_steps: u64) -> LidCel
     };
     let mut speeds = Vec::new();
     let mut mobility = Vec::new();
-    while !model.finished() && model.step_count() < max_steps {
-        match model.step() {
-            Ok(r) => {
-                speeds.push(r.max_speed);
-                mobility.push(r.probes[k]);
-                if let Some(v) = r
-                    .probes
-                    .iter()
-                    .find(|v| !v.is_finite())
-                    .or((!r.max_speed.is_finite()).then_some(&r.max_speed))
-                {
-                    cell.status = "unstable";
-                    cell.message = format!("a probe or the max speed is {v} at step {}", r.step);
-                    break;
-                }
-            }
-            Err(Error::Run { message, .. }) if message.contains("not finite") => {
-                (cell.status, cell.message) = ("unstable", message);
-                break;
-            }
-            Err(e) => {
-                (cell.status, cell.message) = ("error", e.to_string());
-                break;
-            }
+    let end = Stepper::new(Some(max_steps)).run(&mut model, |_, r, _| {
+        speeds.push(r.max_speed);
+        mobility.push(r.probes[k]);
+        match r
+            .probes
+            .iter()
+            .find(|v| !v.is_finite())
+            .or((!r.max_speed.is_finite()).then_some(&r.max_speed))
+        {
+            Some(v) => ControlFlow::Break(format!("a probe or the max speed is {v} at step {}", r.step)),
+            None => ControlFlow::Continue(()),
         }
+    });
+    match end {
+        Ok(Advance::Broke(message)) => (cell.status, cell.message) = ("unstable", message),
+        Ok(Advance::Stopped(_)) => {}
+        Err(Error::Run { message, .. }) if message.contains("not finite") => {
+            (cell.status, cell.message) = ("unstable", message);
+        }
+        Err(e) => (cell.status, cell.message) = ("error", e.to_string()),
     }
     cell.steps = model.step_count();
     cell.time = model.time();

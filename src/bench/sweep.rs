@@ -14,13 +14,14 @@
 //! `VmHWM` then belongs to that case alone, whereas the parent's is monotone
 //! over the whole sweep and would only report the largest case so far.
 
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
 use anyhow::Context;
 
-use crate::model::Model;
+use crate::model::{Advance, Model, Stepper, Stop};
 use crate::probe::AnalyticError;
 use crate::scene::{Scene, estimated_memory};
 use crate::swarm::Swarm;
@@ -137,15 +138,17 @@ fn try_run_case(scene: &BenchScene, overrides: &[String]) -> anyhow::Result<Case
     let mut samples = Vec::new();
     let mut dts = Vec::new();
     let mut errors = AnalyticError::new();
-    while !model.finished() {
-        anyhow::ensure!(model.step_count() < MAX_STEPS, "more than {MAX_STEPS} steps");
-        let r = model.step().with_context(|| format!("running {}", scene.name))?;
-        if let Some(a) = r.analytic[probe] {
-            errors.add(r.probes[probe], a);
-        }
-        samples.push(r.times);
-        dts.push(r.dt);
-    }
+    let end = Stepper::new(Some(MAX_STEPS))
+        .run(&mut model, |_, r, _| {
+            if let Some(a) = r.analytic[probe] {
+                errors.add(r.probes[probe], a);
+            }
+            samples.push(r.times);
+            dts.push(r.dt);
+            ControlFlow::<()>::Continue(())
+        })
+        .with_context(|| format!("running {}", scene.name))?;
+    anyhow::ensure!(end != Advance::Stopped(Stop::StepCap), "more than {MAX_STEPS} steps");
     let time_to_solution_s = t0.elapsed().as_secs_f64();
     // An unreadable step makes the whole run's error NaN (a maximum would drop it).
     let error = if errors.nan_samples() > 0 {

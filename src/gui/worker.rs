@@ -451,6 +451,7 @@ impl State {
                 let before = self.report.as_ref().map_or(0, |r| r.over_jaumann_bound);
                 let warnings = report.warnings(self.model.swarm().len(), before);
                 if !warnings.is_empty() {
+                    let warnings: Vec<String> = warnings.iter().map(ToString::to_string).collect();
                     self.warning = Some(format!(
                         "step {} (t = {:.6e}): {}",
                         report.step,

@@ -39,12 +39,14 @@
 //! Here: [`Model`], the step and the read accessors. `spec.rs` what a model
 //! is built from, `construction.rs` [`Model::new`], `report.rs` what a step
 //! did, `live.rs` the parameter changes between steps (`paint.rs`,
-//! `push.rs` the window's edits), `checkpoint.rs` the stored state.
+//! `push.rs` the window's edits), `checkpoint.rs` the stored state,
+//! `drive.rs` the stepping loop its drivers share ([`Stepper`]).
 
 mod advect;
 mod boundary_terms;
 mod checkpoint;
 mod construction;
+mod drive;
 mod energy;
 mod live;
 mod paint;
@@ -60,6 +62,7 @@ use rayon::prelude::*;
 
 pub use advect::{MAX_ASPECT_RATIO, MIDPOINT_DECAY_LIMIT};
 pub use boundary_terms::LithostaticColumn;
+pub use drive::{Advance, StepWarning, Stepper, Stop};
 pub use paint::{PaintReport, Stroke};
 pub use report::StepReport;
 pub use spec::{

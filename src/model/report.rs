@@ -1,7 +1,7 @@
 //! What one [`Model::step`](super::Model::step) did, and the warnings drawn
 //! from it.
 
-use super::MAX_REDOS;
+use super::StepWarning;
 use crate::nonlinear::NonlinearStats;
 use crate::probe::ProfileValues;
 use crate::stokes::{SolverWork, StokesStats};
@@ -48,7 +48,7 @@ pub struct StepReport {
     /// The step over the Courant limit of its solve, `dt / (courant · h_min
     /// / |v|_max)`, where it exceeds it by more than [`COURANT_TOLERANCE`](super::COURANT_TOLERANCE)
     /// (None within it): a step the solve needed first whose
-    /// [`MAX_REDOS`] redos did not bring it within the limit, and that could
+    /// [`MAX_REDOS`](super::MAX_REDOS) redos did not bring it within the limit, and that could
     /// not be shortened after its solve (an elastic interval `dt_e = dt`:
     /// the stress is the stress after it).
     pub over_courant: Option<f64>,
@@ -61,8 +61,14 @@ impl StepReport {
     /// ([`StepReport::over_courant`]), and the Jaumann bound once each time
     /// the stress crosses it ([`StepReport::jaumann_warning`];
     /// `previous_over_jaumann_bound` is the last step's count).
-    pub fn warnings(&self, particles: usize, previous_over_jaumann_bound: usize) -> Vec<String> {
-        let mut warnings: Vec<String> = self.nonlinear.warning.iter().cloned().collect();
+    pub fn warnings(&self, particles: usize, previous_over_jaumann_bound: usize) -> Vec<StepWarning> {
+        let mut warnings: Vec<StepWarning> = self
+            .nonlinear
+            .warning
+            .iter()
+            .cloned()
+            .map(StepWarning::Unconverged)
+            .collect();
         warnings.extend(self.courant_warning());
         if previous_over_jaumann_bound == 0 {
             warnings.extend(self.jaumann_warning(particles));
@@ -72,31 +78,18 @@ impl StepReport {
 
     /// The warning for a step taken beyond the Courant limit of its solve
     /// ([`StepReport::over_courant`]); `None` within it.
-    pub fn courant_warning(&self) -> Option<String> {
-        self.over_courant.map(|ratio| {
-            format!(
-                "the step dt = {:.3e} is {ratio:.2} times the Courant limit of its own solve's speed: after \
-                 {MAX_REDOS} shorter solves the limit still moved, and a step its solve was made for (an \
-                 elastic interval without smoothing, yield with smoothing) cannot be shortened after it, so \
-                 particles may move more than the Courant number of an element in this step (lower \
-                 time.dt_max)",
-                self.dt
-            )
-        })
+    pub fn courant_warning(&self) -> Option<StepWarning> {
+        self.over_courant
+            .map(|ratio| StepWarning::OverCourant { dt: self.dt, ratio })
     }
 
     /// The warning for a step whose stored stress lies beyond the Jaumann
     /// bound in some particles ([`StepReport::over_jaumann_bound`]) out of
     /// `particles`; `None` where none does.
-    pub fn jaumann_warning(&self, particles: usize) -> Option<String> {
-        (self.over_jaumann_bound > 0).then(|| {
-            format!(
-                "{} of {particles} particles carry a deviatoric stress above their shear modulus (√J₂ > μ, \
-                 an elastic shear strain above 1/2): beyond it the Jaumann-rate model is unstable (a shear \
-                 along a principal axis unloads it) and a perturbation of that shape can grow, at up to \
-                 (√J₂/μ − 1)/dt_e, so results from here on are outside the model's validity",
-                self.over_jaumann_bound
-            )
+    pub fn jaumann_warning(&self, particles: usize) -> Option<StepWarning> {
+        (self.over_jaumann_bound > 0).then_some(StepWarning::OverJaumann {
+            over: self.over_jaumann_bound,
+            particles,
         })
     }
 }

@@ -1,6 +1,7 @@
 //! The console of a run: its progress bar, the warnings of each step, and
 //! the summary of each probe's error against its analytic value.
 
+use vepic::model::StepWarning;
 use vepic::output::StepSink;
 use vepic::probe::AnalyticError;
 use vepic::scene::Scene;
@@ -27,14 +28,24 @@ pub(crate) struct Progress {
     scene_yields: bool,
     first_yield: Option<u64>,
     /// The first step beyond the Jaumann bound (step, time), the most
-    /// particles beyond it in a step, and the last step's count.
+    /// particles beyond it in a step.
     jaumann_from: Option<(u64, f64)>,
     jaumann_most: usize,
-    jaumann_last: usize,
     probes: Vec<ProbeError>,
 }
 
 impl Progress {
+    /// Prints a step's warnings ([`vepic::model::Stepper::step`]), even with
+    /// `-q`: an accepted step that did not converge, a step beyond the
+    /// Courant limit, and once each time the stress crosses it, the Jaumann
+    /// bound (as the window shows them).
+    pub fn warn(&self, r: &StepReport, warnings: &[StepWarning]) {
+        for w in warnings {
+            self.bar
+                .suspend(|| note!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
+        }
+    }
+
     pub(crate) fn new(model: &Model, scene: &Scene, steps: Option<u64>, quiet: bool) -> Progress {
         let bar = if quiet {
             indicatif::ProgressBar::hidden()
@@ -54,7 +65,6 @@ impl Progress {
             first_yield: None,
             jaumann_from: None,
             jaumann_most: 0,
-            jaumann_last: 0,
             probes: vec![ProbeError::default(); model.probes().len()],
         }
     }
@@ -128,17 +138,10 @@ impl StepSink for Progress {
     /// errors, advances the bar; never fails.
     fn write(&mut self, model: &Model, r: &StepReport) -> vepic::Result<()> {
         let bar = &self.bar;
-        // Shown even with --quiet: an accepted step that did not converge, a
-        // step beyond the Courant limit, and once each time the stress
-        // crosses it, the Jaumann bound (StepReport::warnings, as the window).
-        for w in r.warnings(model.swarm().len(), self.jaumann_last) {
-            bar.suspend(|| note!("warning: step {} (t = {:.6e}): {w}", r.step, r.time));
-        }
         if r.over_jaumann_bound > 0 && self.jaumann_from.is_none() {
             self.jaumann_from = Some((r.step, r.time));
         }
         self.jaumann_most = self.jaumann_most.max(r.over_jaumann_bound);
-        self.jaumann_last = r.over_jaumann_bound;
         if self.scene_yields && self.first_yield.is_none() && r.nonlinear.yielding > 0 {
             self.first_yield = Some(r.step);
         }

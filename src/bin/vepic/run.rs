@@ -6,6 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use vepic::checkpoint::{Checkpoint, CheckpointWriter, ModelState, RunInfo};
+use vepic::model::Stepper;
 use vepic::output::{CsvWriter, StepSink, VtkWriter};
 use vepic::scene::Scene;
 use vepic::{Error, Model, note, say};
@@ -433,8 +434,9 @@ fn run_scene(
     // A failed step or output ends the loop with the error kept, so the
     // outputs are closed properly before it is reported.
     let mut failure: Option<anyhow::Error> = None;
+    let mut stepper = Stepper::new(steps);
     loop {
-        if model.finished() || steps.is_some_and(|n| model.step_count() >= n) {
+        if stepper.stop(&model).is_some() {
             break;
         }
         if STOP.load(Ordering::SeqCst) {
@@ -447,8 +449,11 @@ fn run_scene(
             );
             break;
         }
-        let r = match model.step() {
-            Ok(r) => r,
+        let r = match stepper.step(&mut model) {
+            Ok((r, warnings)) => {
+                progress.warn(&r, &warnings);
+                r
+            }
             Err(e) => {
                 failure = Some(anyhow::Error::from(e).context(format!("running {}", scene.path.display())));
                 break;

@@ -3,7 +3,7 @@
 //! solve (free surface, stabilisation, elasticity without smoothing).
 
 use crate::common::load;
-use vepic::model::{COURANT_TOLERANCE, MAX_REDOS};
+use vepic::model::{COURANT_TOLERANCE, MAX_REDOS, StepWarning};
 use vepic::scene::Scene;
 use vepic::{Model, StepReport};
 
@@ -197,7 +197,7 @@ fn a_step_beyond_the_courant_limit_warns() {
         let warned = r
             .warnings(model.swarm().len(), 0)
             .iter()
-            .any(|w| w.contains("times the Courant limit"));
+            .any(|w| matches!(w, StepWarning::OverCourant { .. }));
         assert_eq!(warned, beyond, "step {}: warning", r.step);
     }
     assert!(
