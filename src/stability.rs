@@ -330,6 +330,45 @@ pub fn lid_regime(mean: f64, min: f64, max: f64) -> &'static str {
     }
 }
 
+/// What the lid map reads off a run's max speeds and mobilities, the one
+/// rule of [`run_lid_cell`] and of a sweep's merged lid columns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LidVerdict {
+    /// The peak max speed over the median of the first
+    /// [`LID_REFERENCE_STEPS`] steps.
+    pub speed_ratio: f64,
+    /// Why the run counts as unstable by its speeds (a peak that is not
+    /// finite or over [`LID_SPEED_FACTOR`] times that median).
+    pub unstable: Option<String>,
+    /// The mobility's mean, min and max over the last third of the steps,
+    /// where the run is not unstable and has mobilities.
+    pub mobility: Option<(f64, f64, f64)>,
+}
+
+/// The lid map's verdict on a run's per-step max speeds and mobilities.
+pub fn lid_verdict(speeds: &[f64], mobility: &[f64]) -> LidVerdict {
+    let n_ref = speeds.len().min(LID_REFERENCE_STEPS);
+    let reference = median(&speeds[..n_ref]);
+    let peak = speeds.iter().copied().fold(0.0, f64::max);
+    let unstable = (!peak.is_finite() || peak > LID_SPEED_FACTOR * reference).then(|| {
+        format!(
+            "max speed {peak:.3e}, over {LID_SPEED_FACTOR} times the median {reference:.3e} of the first {n_ref} steps"
+        )
+    });
+    let mobility = (unstable.is_none() && !mobility.is_empty()).then(|| {
+        let window = &mobility[mobility.len() * 2 / 3..];
+        let mean = window.iter().sum::<f64>() / window.len() as f64;
+        let min = window.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = window.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (mean, min, max)
+    });
+    LidVerdict {
+        speed_ratio: peak / reference,
+        unstable,
+        mobility,
+    }
+}
+
 fn median(v: &[f64]) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(f64::total_cmp);
@@ -403,23 +442,15 @@ pub fn run_lid_cell(cohesion: f64, shear_modulus: f64, max_steps: u64) -> LidCel
     }
     cell.steps = model.step_count();
     cell.time = model.time();
-    let reference = median(&speeds[..speeds.len().min(LID_REFERENCE_STEPS)]);
-    let peak = speeds.iter().copied().fold(0.0, f64::max);
-    cell.speed_ratio = peak / reference;
-    if cell.status == "stable" && (!peak.is_finite() || peak > LID_SPEED_FACTOR * reference) {
-        cell.status = "unstable";
-        cell.message = format!(
-            "max speed {peak:.3e}, over {LID_SPEED_FACTOR} times the median {reference:.3e} of the first {} steps",
-            speeds.len().min(LID_REFERENCE_STEPS)
-        );
-    }
-    if cell.status == "stable" && !mobility.is_empty() {
-        let window = &mobility[mobility.len() * 2 / 3..];
-        let mean = window.iter().sum::<f64>() / window.len() as f64;
-        let min = window.iter().copied().fold(f64::INFINITY, f64::min);
-        let max = window.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        cell.mobility = Some((mean, min, max));
-        cell.regime = lid_regime(mean, min, max);
+    let verdict = lid_verdict(&speeds, &mobility);
+    cell.speed_ratio = verdict.speed_ratio;
+    if cell.status == "stable" {
+        if let Some(message) = verdict.unstable {
+            (cell.status, cell.message) = ("unstable", message);
+        } else if let Some((mean, min, max)) = verdict.mobility {
+            cell.mobility = Some((mean, min, max));
+            cell.regime = lid_regime(mean, min, max);
+        }
     }
     cell.wall_s = start.elapsed().as_secs_f64();
     cell

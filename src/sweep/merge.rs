@@ -16,7 +16,7 @@ use anyhow::Context;
 use super::spec::Classify;
 use super::{Plan, local};
 use crate::stability::{
-    LID_EPISODIC_RATIO, LID_MOBILE, LID_REFERENCE_STEPS, LID_SPEED_FACTOR, LID_STAGNANT, lid_regime,
+    LID_EPISODIC_RATIO, LID_MOBILE, LID_REFERENCE_STEPS, LID_SPEED_FACTOR, LID_STAGNANT, lid_regime, lid_verdict,
 };
 use crate::timing::Stage;
 
@@ -92,19 +92,6 @@ fn is_timing(name: &str) -> bool {
     name == "wall_s" || Stage::ALL.iter().any(|s| format!("{}_s", s.name()) == name)
 }
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
-}
-
 /// The lid-regime classification of a finished cell's steps (as
 /// `crate::stability::run_lid_cell`): a status change where the max speed
 /// or a value is out of bounds, and the five [`LID_COLUMNS`].
@@ -139,25 +126,16 @@ fn lid_columns(steps: &Steps) -> (Option<(&'static str, String)>, Vec<String>) {
     }
     let speeds: Vec<f64> = rows.iter().map(|r| num(r, speed)).collect();
     let mobility: Vec<f64> = rows.iter().map(|r| num(r, mob)).collect();
-    let n_ref = speeds.len().min(LID_REFERENCE_STEPS);
-    let reference = median(&speeds[..n_ref]);
-    let peak = speeds.iter().copied().fold(0.0, f64::max);
-    let ratio = format!("{:.3e}", peak / reference);
-    if !peak.is_finite() || peak > LID_SPEED_FACTOR * reference {
-        let message = format!(
-            "max speed {peak:.3e}, over {LID_SPEED_FACTOR} times the median {reference:.3e} of the first {n_ref} steps"
-        );
+    let verdict = lid_verdict(&speeds, &mobility);
+    let ratio = format!("{:.3e}", verdict.speed_ratio);
+    if let Some(message) = verdict.unstable {
         let mut c = empty;
         c[0] = ratio;
         return (Some(("unstable", message)), c);
     }
-    if mobility.is_empty() {
+    let Some((mean, min, max)) = verdict.mobility else {
         return (None, empty);
-    }
-    let window = &mobility[mobility.len() * 2 / 3..];
-    let mean = window.iter().sum::<f64>() / window.len() as f64;
-    let min = window.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = window.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    };
     (
         None,
         vec![

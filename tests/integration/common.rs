@@ -117,3 +117,22 @@ pub fn run_with_steps(
 pub fn changing_step(dt_e: f64, k: usize) -> f64 {
     dt_e * [1.0, 0.5, 0.25, 0.5][k % 4]
 }
+
+/// Loads scene `text` as file `file` with `overrides`, expecting a refusal:
+/// the error's (line, field, message), its file checked to be `file`.
+pub fn scene_error(file: &str, text: &str, overrides: &[&str]) -> (Option<usize>, Option<String>, String) {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    match Scene::from_text(Path::new(file), text, &o) {
+        Ok(_) => panic!("accepted:\n{text}\n{overrides:?}"),
+        Err(vepic::Error::Scene { location, message }) => {
+            assert_eq!(location.file, Path::new(file));
+            (location.line, location.field, message)
+        }
+        Err(e) => panic!("not a scene error: {e}"),
+    }
+}
+
+/// The 1-based line of `text` holding `needle`.
+pub fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).expect("needle") + 1
+}

@@ -3,10 +3,9 @@
 
 use std::path::Path;
 
-use vepic::Error;
 use vepic::scene::Scene;
 
-use crate::common::load;
+use crate::common::{line_of, load};
 
 const SCENE: &str = r#"title = "t"
 units = "nondimensional"
@@ -47,18 +46,7 @@ read = "0"
 "#;
 
 fn error_of(text: &str) -> (Option<usize>, Option<String>, String) {
-    match Scene::from_text(Path::new("lesson.toml"), text, &[]) {
-        Ok(_) => panic!("accepted:\n{text}"),
-        Err(Error::Scene { location, message }) => {
-            assert_eq!(location.file, Path::new("lesson.toml"));
-            (location.line, location.field, message)
-        }
-        Err(e) => panic!("not a scene error: {e}"),
-    }
-}
-
-fn line_of(text: &str, needle: &str) -> usize {
-    text.lines().position(|l| l.contains(needle)).expect("needle") + 1
+    crate::common::scene_error("lesson.toml", text, &[])
 }
 
 #[test]

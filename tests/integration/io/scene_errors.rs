@@ -6,6 +6,8 @@ use std::path::Path;
 use vepic::Error;
 use vepic::scene::Scene;
 
+use crate::common::line_of;
+
 const GOOD: &str = r#"title = "t"
 units = "nondimensional"
 [mesh]
@@ -31,19 +33,7 @@ dt_max = 0.1
 
 /// Loads `text` and returns (line, field, message) of the error.
 fn error_of(text: &str, overrides: &[&str]) -> (Option<usize>, Option<String>, String) {
-    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    match Scene::from_text(Path::new("bad.toml"), text, &o) {
-        Ok(_) => panic!("accepted:\n{text}\n{overrides:?}"),
-        Err(Error::Scene { location, message }) => {
-            assert_eq!(location.file, Path::new("bad.toml"));
-            (location.line, location.field, message)
-        }
-        Err(e) => panic!("not a scene error: {e}"),
-    }
-}
-
-fn line_of(text: &str, needle: &str) -> usize {
-    text.lines().position(|l| l.contains(needle)).expect("needle") + 1
+    crate::common::scene_error("bad.toml", text, overrides)
 }
 
 #[test]

@@ -526,16 +526,10 @@ dt_max = 0.1
         ),
         (band("[0.1]", "[0.9, 0.7]", "0.1"), "geometry.1.from", "from = [0.1]"),
     ] {
-        match vepic::scene::Scene::from_text(path, &text, &[]) {
-            Err(vepic::Error::Scene { location, message }) => {
-                println!("{location}: {message}");
-                assert_eq!(location.file, path);
-                assert_eq!(location.field.as_deref(), Some(field), "{message}");
-                let line = text.lines().position(|l| l.contains(needle)).expect("needle") + 1;
-                assert_eq!(location.line, Some(line), "{message}");
-            }
-            other => panic!("not refused at {field}: {:?}", other.map(|s| s.title)),
-        }
+        let (line, at, message) = crate::common::scene_error("bad.toml", &text, &[]);
+        println!("bad.toml:{line:?}: {message}");
+        assert_eq!(at.as_deref(), Some(field), "{message}");
+        assert_eq!(line, Some(crate::common::line_of(&text, needle)), "{message}");
     }
     let text = band("[0.1, 0.2]", "[0.9, 0.7]", "0.1");
     let scene = vepic::scene::Scene::from_text(path, &text, &[]).expect("a good band");
