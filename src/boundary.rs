@@ -99,6 +99,13 @@ impl Side {
     }
 }
 
+/// The velocity `G (x − centre)` of a linear flow (`SideCondition::Flow`)
+/// at the point `[x, z]`.
+pub fn flow_velocity(gradient: [[f64; 2]; 2], centre: [f64; 2], [x, z]: [f64; 2]) -> [f64; 2] {
+    let d = [x - centre[0], z - centre[1]];
+    gradient.map(|row| row[0] * d[0] + row[1] * d[1])
+}
+
 impl SideCondition {
     /// Prescribed values `(normal, tangential)` at time `t`, `None` where free.
     fn prescribed(&self, side: Side, t: f64) -> (Option<f64>, Option<f64>) {
@@ -208,10 +215,9 @@ impl Boundary {
                 let Some(v) = value else { continue };
                 for n in side_nodes(mesh, s) {
                     c.fixed[2 * n + comp] = Some(match self.side(s) {
-                        SideCondition::Flow { gradient: g, centre } => {
+                        SideCondition::Flow { gradient, centre } => {
                             let (x, z) = mesh.node_position(n);
-                            let d = [x - centre[0], z - centre[1]];
-                            g[comp][0] * d[0] + g[comp][1] * d[1]
+                            flow_velocity(gradient, centre, [x, z])[comp]
                         }
                         _ => v,
                     });

@@ -24,7 +24,7 @@
 //! the scene's probes stay those of the scene's speeds.
 
 use super::Model;
-use crate::boundary::{Boundary, Side, SideCondition};
+use crate::boundary::{Boundary, Side, SideCondition, flow_velocity};
 use crate::error::{Error, Result};
 
 /// `c` with its prescribed velocities times `factor`.
@@ -57,9 +57,9 @@ fn side_speed(c: SideCondition, [x0, x1]: [f64; 2], [z0, z1]: [f64; 2]) -> f64 {
         SideCondition::MovingWall { normal_velocity, .. } => normal_velocity.abs(),
         SideCondition::Flow { gradient: g, centre } => [[x0, z0], [x1, z0], [x0, z1], [x1, z1]]
             .iter()
-            .map(|&[x, z]| {
-                let d = [x - centre[0], z - centre[1]];
-                (g[0][0] * d[0] + g[0][1] * d[1]).hypot(g[1][0] * d[0] + g[1][1] * d[1])
+            .map(|&p| {
+                let [vx, vz] = flow_velocity(g, centre, p);
+                vx.hypot(vz)
             })
             .fold(0.0, f64::max),
         _ => 0.0,
